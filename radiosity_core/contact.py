@@ -70,6 +70,74 @@ def _segment_meets(poly, n, a, b):
     return hi - lo > 1e-9
 
 
+def _inside(point, poly, n):
+    """Is a point (in the polygon's plane) strictly inside convex poly?"""
+    k = len(poly)
+    for i in range(k):
+        e0, e1 = poly[i], poly[(i + 1) % k]
+        m = np.cross(n, e1 - e0)
+        if (point - e0) @ m <= TOL * np.linalg.norm(m):
+            return False
+    return True
+
+
+def _objects(faces):
+    """An object number per face: its loose part (or its mesh)."""
+    ids = {}
+    return np.array([ids.setdefault(f.get("part", f["mesh"]), len(ids)) for f in faces])
+
+
+def hide_coplanar(faces, emits):
+    """Coplanar overlap (a lamp drawn on the ceiling, a decal lying on a wall): where a face of
+    another object lies in the same plane, facing the same way, the covered part of the face below
+    is cut out and dropped, so the two never z-fight in the ray caster and the hidden part neither
+    receives nor reflects (the scene is then the one with a hole cut for the lamp). Which face is on
+    top: an emitter over a non-emitter, else the smaller over the larger (equal faces are left as
+    they are). emits: per face. Returns the faces changed, as (face, covering face) pairs."""
+    if len(faces) < 2:
+        return []
+    area = np.array([sum(_area(p) for p in f["polys"]) for f in faces])
+    lo = np.array([np.min(np.vstack(f["polys"]), axis=0) for f in faces]) - 1e-6
+    hi = np.array([np.max(np.vstack(f["polys"]), axis=0) for f in faces]) + 1e-6
+    obj = _objects(faces)
+    nrm = np.array([f["normal"] for f in faces])
+    p0 = np.array([f["polys"][0][0] for f in faces])
+    emits = np.asarray(emits, bool)
+    hidden = []
+    for s in range(0, len(faces), 512):
+        sl = slice(s, s + 512)
+        pair = np.all((lo[sl, None] <= hi[None]) & (hi[sl, None] >= lo[None]), axis=2)
+        pair &= obj[sl, None] != obj[None]
+        pair &= nrm[sl] @ nrm.T > 1 - 1e-6                                  # same plane orientation
+        pair &= np.abs(np.einsum("ck,tk->tc", p0, nrm[sl]) - np.sum(p0[sl] * nrm[sl], axis=1)[:, None]) <= TOL
+        on_top = (emits[None] & ~emits[sl, None]) | ((emits[None] == emits[sl, None]) & (area[None] < area[sl, None] * (1 - 1e-9)))
+        rows, cols = np.nonzero(pair & on_top)
+        for ti, ci in zip(rows, cols):
+            t, c = faces[s + ti], faces[ci]
+            n = t["normal"]
+            changed = False
+            for cpoly in c["polys"]:
+                # cut along each edge of the covering polygon, longest first (an order of their
+                # geometry, not of the vertex list, and one that turns with the scene), then drop
+                # the pieces inside it
+                k = len(cpoly)
+                length = np.round(np.linalg.norm(np.roll(cpoly, -1, axis=0) - cpoly, axis=1) * 1e9)
+                for i in np.lexsort((np.arange(k), -length)):
+                    a, b = cpoly[i], cpoly[(i + 1) % k]
+                    m = np.cross(n, b - a)
+                    m = m / max(np.linalg.norm(m), 1e-300)
+                    new = []
+                    for poly in t["polys"]:
+                        new.extend(split(poly, m, a) if _segment_meets(poly, n, a, b) else [poly])
+                    t["polys"] = new
+                keep = [p for p in t["polys"] if not _inside(p.mean(axis=0), cpoly, n)]
+                changed |= len(keep) < len(t["polys"])
+                t["polys"] = keep
+            if changed:
+                hidden.append((t["face"], c["face"]))
+    return hidden
+
+
 def cut_faces(faces):
     """faces: list of dicts with 'polys' (convex (k,3) arrays), 'normal', 'mesh'. Cuts each face's
     polygons along the traces of faces of other meshes that touch or cross it, and lists each trace
@@ -80,7 +148,7 @@ def cut_faces(faces):
         return 0
     lo = np.array([np.min(np.vstack(f["polys"]), axis=0) for f in faces]) - 1e-6
     hi = np.array([np.max(np.vstack(f["polys"]), axis=0) for f in faces]) + 1e-6
-    mesh = np.array([f["mesh"] for f in faces])
+    mesh = _objects(faces)   # cutters are other objects: other meshes, or other loose parts of one
     nrm = np.array([f["normal"] for f in faces])
     cuts = 0
     original = [list(f["polys"]) for f in faces]

@@ -8,7 +8,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import contact, polygon
+from . import contact, parts, polygon
 
 
 @dataclass
@@ -253,8 +253,8 @@ def _cell_m(patch_m, first_patch, count, m, two_sided):
 
 
 def discretise(scene, settings, centre, scale, patch_m=None):
-    """Split every face of `scene` into patches and elements (normalised frame). Each mesh is sized
-    by its own extent; an emitting mesh by the scene's (its direct light is evaluated exactly at the
+    """Split every face of `scene` into patches and elements (normalised frame). Each loose part of
+    a mesh is sized by its own extent (parts.py); an emitting part by the scene's (its direct light is evaluated exactly at the
     receivers, so its patches only stratify the shadow rays and need not be fine)."""
     emissive = np.array([np.any(m.emission > 0) for m in scene.materials]) if scene.materials else np.zeros(0, bool)
     b = _Builder()
@@ -262,8 +262,10 @@ def discretise(scene, settings, centre, scale, patch_m=None):
     # a small object is sized as if it were half the typical mesh: many small objects must not
     # each cost as many patches as a wall (the typical mesh, not the scene, so one huge ground
     # plane does not coarsen everything else)
-    extents = [extent((m.vertices[np.unique(np.concatenate(m.polygons))] - centre) * scale)
-               for m in scene.meshes if m.polygons]
+    # each loose part is an object of its own: a room and the box in it sized the same whether they
+    # come as two meshes or joined into one
+    loose = [parts.loose_parts((m.vertices - centre) * scale, m.polygons) for m in scene.meshes]
+    extents = [extent((m.vertices[u] - centre) * scale) for m, (_, used) in zip(scene.meshes, loose) for u in used]
     typical = float(np.median(extents)) if extents else 1.0
     skipped = 0
     face_pieces = {}
@@ -273,12 +275,17 @@ def discretise(scene, settings, centre, scale, patch_m=None):
         V = (mesh.vertices - centre) * scale
         used = np.unique(np.concatenate(mesh.polygons)) if mesh.polygons else np.zeros(0, int)
         ext = extent(V[used]) if used.size else 0.0
-        size_ext = max(ext, 0.5 * typical)
-        if mesh.material.size and emissive[mesh.material].all():
-            size_ext = max(ext, extent(None))   # the normalised scene's own extent
-        s_patch, m = _sizes(settings, max(size_ext, 1e-9), scale)
+        face_part, part_used = loose[mi]
+        part_sizes = []
+        for k, u in enumerate(part_used):
+            p_ext = extent(V[u])
+            size_ext = max(p_ext, 0.5 * typical)
+            if emissive[mesh.material[face_part == k]].all():
+                size_ext = max(p_ext, extent(None))   # the normalised scene's own extent
+            part_sizes.append(_sizes(settings, max(size_ext, 1e-9), scale))
         degenerate = 0
         for fi, poly in enumerate(mesh.polygons):
+            s_patch, m = part_sizes[face_part[fi]]
             pts, idx = polygon.drop_repeats(V[poly], poly, 1e-12 * max(ext, 1e-9))
             if len(pts) < 3:
                 degenerate += 1
@@ -294,13 +301,17 @@ def discretise(scene, settings, centre, scale, patch_m=None):
             else:   # concave: triangles, each convex
                 polys = [pts[t] for t in polygon.triangulate(pts, nrm)]
             polys = [q for q in polys if np.linalg.norm(polygon.newell_normal(q)) > 2 * total_area_tol * ext ** 2]
-            records.append(dict(face=mesh.first_face + fi, mesh=mi, material=int(mesh.material[fi]),
+            records.append(dict(face=mesh.first_face + fi, mesh=mi, part=(mi, int(face_part[fi])), material=int(mesh.material[fi]),
                                 two_sided=mesh.two_sided, s_patch=s_patch, m=m, normal=nrm, polys=polys,
                                 quad=len(pts) == 4))
         if degenerate:
             skipped += degenerate
             warnings.append(f"mesh {mi}: skipped {degenerate} degenerate face(s) (zero area or fewer than 3 distinct vertices)")
     _within_budget(records, settings.max_elements, warnings)
+    if len(records) <= settings.contact_max_faces:
+        hidden = contact.hide_coplanar(records, [emissive[r["material"]] for r in records])
+        for face, top in hidden:
+            warnings.append(f"face {face}: the part under coplanar face {top} is hidden (left out)")
     cuts = contact.cut_faces(records) if len(records) <= settings.contact_max_faces else 0
     if len(records) > settings.contact_max_faces:
         warnings.append(f"{len(records)} faces: more than contact_max_faces ({settings.contact_max_faces}), "

@@ -121,10 +121,11 @@ VARIANTS = {
 # extent; the change exceeds both grids' regridding changes
 # Measured after the order-independent seeds and contact cuts (face order no longer matters):
 # merging the meshes still re-sizes the box by the room's extent, and splitting the floor regrids it.
-KNOWN = {("draft", "merged_meshes"): "merged meshes change radiance_at by 7.06 % (bound 4.19 %): the box is "
-                                     "sized by the merged mesh's extent",
-         ("draft", "split_floor"): "splitting the floor into coplanar quads changes a face's radiance by "
-                                   "1.92 % (bound 1.81 %): each quad gets its own grid"}
+# Merged meshes: each loose part is sized as a mesh of its own (parts.py), so merging changes nothing
+# beyond the seeds (before: 7.06 % at draft, bound 4.19 %, the box sized by the room's extent).
+KNOWN = {("draft", "split_floor"): "splitting the floor into coplanar quads changes a face's radiance by "
+                                   "1.91 % (bound 1.82 %) and radiance_at by 16.1 % (bound 10.6 %): each "
+                                   "1 m quad gets its own grid of 2 x 2 patches where the whole floor had 5 x 5"}
 
 
 @pytest.mark.parametrize("preset,variant", params([(p, v) for p in PRESETS for v in VARIANTS

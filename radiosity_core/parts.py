@@ -1,0 +1,43 @@
+"""Loose parts: the faces of each mesh grouped by connection (faces sharing a vertex position are one
+part). A mesh that holds several objects (a room and the box standing in it, joined into one
+Blender object) is sized and cut part by part, as if each object were a mesh of its own, so joining
+meshes or separating them does not change the discretisation.
+
+Vertices connect by position, not by index: faces given with their own copies of shared corners
+(as many exporters and test scenes do) still form one surface."""
+import numpy as np
+
+WELD = 1e-9      # positions closer than this (normalised frame, scene extent 1) are one vertex
+
+
+def loose_parts(V, polygons):
+    """V: a mesh's vertices (normalised frame); polygons: its faces (index lists). Returns (part of
+    each face (F,), per part the indices of the vertices its faces use)."""
+    F = len(polygons)
+    if F == 0:
+        return np.zeros(0, np.int64), []
+    sizes = np.array([len(p) for p in polygons])
+    face = np.repeat(np.arange(F), sizes)
+    vid = np.concatenate([np.asarray(p, np.int64) for p in polygons])
+    _, key = np.unique(np.round(V[vid] / WELD).astype(np.int64), axis=0, return_inverse=True)
+    label = _components(face, key.reshape(-1), F)
+    _, part = np.unique(label, return_inverse=True)
+    part = part.reshape(-1)
+    used = [np.unique(vid[part[face] == k]) for k in range(int(part.max()) + 1)]
+    return part, used
+
+
+def _components(face, key, nf):
+    """Connected components of faces linked by shared keys: label propagation with pointer jumping
+    (labels are face indices; each round every face takes the least label among its keys)."""
+    label = np.arange(nf)
+    nk = int(key.max()) + 1
+    while True:
+        lk = np.full(nk, nf)
+        np.minimum.at(lk, key, label[face])
+        new = label.copy()
+        np.minimum.at(new, face, lk[key])
+        new = new[new]
+        if np.array_equal(new, label):
+            return label
+        label = new
