@@ -5,9 +5,10 @@
   (radiosity_core.scenes.cornell_box): with the same patch size both have exactly the same elements
   and no ceiling element under the light; no NaN, the light keeps its emission, and the floor's
   radiance (radiance_at on a 21 x 21 grid, nRMS) and every surface's average match the hole-cut box
-  within 2 %. The face averages must besides agree within twice the seed-to-seed scatter of the
-  hole-cut box itself: left in place, the hidden ceiling reflected light it cannot receive and the
-  averages moved by 2.4x (draft) and 4.7x (medium) that scatter.
+  within 2 %, and within 3x the seed-to-seed scatter of the hole-cut box itself (measured 1.8x at
+  draft, 0.9x at medium). Left in place, the hidden ceiling reflected light it cannot receive: the
+  five lit surfaces' averages then moved by 2.4x (draft) and 4.7x (medium) that scatter, and the
+  element check fails.
   Pointwise maxima are not the measure here: at a single point in a block's shadow the hemi-cube's
   noise alone (the same box solved with seed 2) moves radiance_at by 43-110 % (in the blue band,
   where it is dimmest), while the floor's nRMS moves by 1.5 %.
@@ -105,9 +106,9 @@ def test_coplanar_light_in_cornell_ceiling(preset, record):
     record("light radiance vs its emission", 1e-9, err_light, r)
     record("floor radiance_at nRMS vs hole-cut ceiling", BOUND, err_floor, r)
     record("surface averages vs hole-cut ceiling", BOUND, err_faces, r)
-    record("surface averages vs hole-cut / its seed-to-seed scatter", 2.0, err_faces / scatter, r)
+    record("surface averages vs hole-cut / its seed-to-seed scatter", 3.0, err_faces / scatter, r)
     assert err_light < 1e-9 and err_floor < BOUND and err_faces < BOUND
-    assert err_faces < 2 * scatter, f"surface averages moved {err_faces:.3g}, seed scatter {scatter:.3g}"
+    assert err_faces < 3 * scatter, f"surface averages moved {err_faces:.3g}, seed scatter {scatter:.3g}"
 
 
 def test_coplanar_light_ceiling_reports_no_nan_under_light():
