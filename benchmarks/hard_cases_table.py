@@ -57,7 +57,8 @@ def main():
              "|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         lines.append("| " + " | ".join([r["item"].replace("test_", ""), r["test"].split("[", 1)[-1].rstrip("]"),
-                                         status.get(r["test"], "?"), r["invariant"], fmt(r["tolerance"]),
+                                         status.get(r["test"], "?"), r["invariant"].replace("|", "\\|"),
+                                         fmt(r["tolerance"]),
                                          fmt(r["measured"]), fmt(r.get("seconds")), fmt(r.get("elements")),
                                          fmt(r.get("shots"))]) + " |")
     with open(OUT, "w") as f:
