@@ -4,6 +4,12 @@ Cornell box and the furnished interior, each measured against a converged soluti
     .venv/bin/python benchmarks/refinement.py                        # the study (~25 min on 2 cores)
     .venv/bin/python benchmarks/refinement.py --scenes cornell       # one scene
     .venv/bin/python benchmarks/refinement.py --rebuild-references   # remake the interior reference (~15 min)
+    .venv/bin/python benchmarks/refinement.py --scenes interior --tolerance 2e-5 --keep benchmarks/results/refinement.csv
+                                 # the interior sweep at another stopping tolerance, the Cornell rows kept
+    .venv/bin/python benchmarks/refinement.py --rebuild-references --ref-tolerance 1e-5 --scenes interior
+                                 # the reference converged tighter than REF_SETTINGS' 1e-4
+    .venv/bin/python benchmarks/refinement.py --tolerance-study 2e-4,2e-5,5e-6
+                                 # how much the stopping tolerance moves one uniform interior solve
 
 Scenes and their converged answers (benchmarks/references/README.md):
   cornell   radiosity_core.scenes.cornell_box(), against cornell_reference.npz (the 'reference' preset) at
@@ -25,7 +31,14 @@ seconds the approach needs: along its front (the lowest error reached at or belo
 resp. time), interpolated between the two sweep points that bracket the level on a log-log scale;
 'not reached' when no point of the sweep gets there.
 
-Writes benchmarks/results/refinement.{md,csv}."""
+Tolerance: the stopping tolerance is relative to all flux entering the scene; in the sky-lit interior most
+of it lands on the room's outside and escapes, so the inside converges more slowly than the tolerance
+suggests. `--tolerance T` sets the tolerance of every interior sweep run (default: the preset's, 2e-4 at
+'high'); `--ref-tolerance T` that of a rebuilt interior reference (default REF_SETTINGS' 1e-4). Both are
+recorded: the reference's in its meta, the sweep's and the reference's in the results' header and the
+csv's `tolerance` column.
+
+Writes benchmarks/results/refinement.{md,csv} (--tolerance-study: benchmarks/results/refinement_tolerance.md)."""
 import argparse
 import csv
 import json
@@ -160,6 +173,7 @@ def worker(spec, tmp, out_file):
     e, a, x, u = (np.asarray(st[k], float) for k in ("emitted", "absorbed", "escaped", "unsent"))
     np.save(out_file, values)
     return dict(patches=st["patches"], elements=st["elements"], refined=int(st["refined_patches"]),
+                tolerance=float(settings.tolerance),
                 solve_s=t_solve, eval_s=t_eval, seconds=t_solve + t_eval, residual=float(st["residual"]),
                 refine_s=float(st["stage_seconds"].get("refinement", 0.0)),
                 balance=float(np.max(np.abs(e - a - x - u) / e)))
@@ -180,17 +194,62 @@ def nrms(values, ref):
     return float(np.sqrt(np.mean((p[seen] - g[seen]) ** 2)) / g[seen].mean())
 
 
-def rebuild_interior_reference(tmp, timeout):
-    spec = dict(scene="interior", settings=REF_SETTINGS)
-    print(f"interior reference: {REF_SETTINGS} ...", flush=True)
+def rebuild_interior_reference(tmp, timeout, tolerance=None):
+    settings = dict(REF_SETTINGS) if tolerance is None else dict(REF_SETTINGS, tolerance=tolerance)
+    spec = dict(scene="interior", settings=settings)
+    print(f"interior reference: {settings} ...", flush=True)
     row, values = spawn(spec, tmp, timeout)
     pts, fids = face_points(interior_scene(os.path.join(tmp, "interior.pkl")))
     os.makedirs(REF_DIR, exist_ok=True)
     np.savez_compressed(INTERIOR_REF, points=pts, faces=fids, point=values,
-                        meta=json.dumps(dict(row, settings=REF_SETTINGS, spacing=SPACING, inset=INSET,
+                        meta=json.dumps(dict(row, settings=settings, spacing=SPACING, inset=INSET,
                                              made=time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()))))
     print(f"interior reference: {row['seconds']:.0f} s, {row['patches']} patches, {row['elements']} elements, "
-          f"residual {row['residual']:.1e}, {len(pts)} points", flush=True)
+          f"residual {row['residual']:.1e}, tolerance {settings['tolerance']:g}, {len(pts)} points", flush=True)
+
+
+def reference_tolerance():
+    """The stopping tolerance the interior reference was solved at (its meta), or None."""
+    if not os.path.exists(INTERIOR_REF):
+        return None
+    meta = json.loads(str(np.load(INTERIOR_REF)["meta"]))
+    return float(meta["settings"]["tolerance"])
+
+
+def tolerance_study(tolerances, pf, epp, tmp, timeout):
+    """One uniform interior configuration at preset 'high' solved at each tolerance: point nRMS between
+    every pair, on the face_points lattice (points the tightest solve sees). Writes refinement_tolerance.md."""
+    runs = []
+    for tol in tolerances:
+        spec = dict(scene="interior", settings=dict(preset="high", patch_fraction=1 / pf,
+                                                     elements_per_patch=epp, tolerance=tol))
+        row, values = spawn(spec, tmp, timeout)
+        runs.append((tol, row, values))
+        print(f"  tolerance {tol:g}: {row['elements']:,} el {row['seconds']:.1f} s residual {row['residual']:.1e}",
+              flush=True)
+    tight = runs[int(np.argmin([t for t, _, _ in runs]))][2]
+    L = ["# Interior: how much the stopping tolerance moves a solve", "",
+         f"`benchmarks/refinement.py --tolerance-study {','.join(f'{t:g}' for t in tolerances)}`, "
+         f"{time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}: the interior (blend_scenes/interior.blend) "
+         f"at preset 'high', uniform patch_fraction 1/{pf}, {epp} x {epp} elements per patch, each tolerance "
+         f"in its own process; point nRMS (RGB sum, RMS of the difference / mean of the second) between the "
+         f"solves at the {len(tight)} face_points of the study. 'mean ratio': the solve's mean "
+         f"over the tightest one's.", "",
+         "| tolerance | residual | seconds | elements | nRMS vs tightest | mean ratio vs tightest |",
+         "|---|---|---|---|---|---|"]
+    for tol, row, v in runs:
+        seen = np.asarray(tight).sum(1) > 0
+        ratio = np.asarray(v).sum(1)[seen].mean() / np.asarray(tight).sum(1)[seen].mean()
+        L.append(f"| {tol:g} | {row['residual']:.1e} | {row['seconds']:.1f} | {row['elements']:,} "
+                 f"| {nrms(v, tight):.3%} | {ratio:.5f} |")
+    L += ["", "Pairwise point nRMS (row against column as reference):", "",
+          "| | " + " | ".join(f"{t:g}" for t, _, _ in runs) + " |", "|---|" + "---|" * len(runs)]
+    for ta, _, va in runs:
+        L.append(f"| {ta:g} | " + " | ".join(f"{nrms(va, vb):.3%}" for _, _, vb in runs) + " |")
+    os.makedirs(RES_DIR, exist_ok=True)
+    with open(os.path.join(RES_DIR, "refinement_tolerance.md"), "w") as fh:
+        fh.write("\n".join(L) + "\n")
+    print("\n".join(L))
 
 
 
@@ -246,17 +305,23 @@ def needed(rows, key, level):
     return None, f"not reached (best {front[-1][1]:.2%})" if front else "no runs"
 
 
-def write_outputs(rows, elapsed, scenes):
+def write_outputs(rows, elapsed, scenes, sweep_tolerance=None, note=""):
     os.makedirs(RES_DIR, exist_ok=True)
     cols = ["scene", "approach", "label", "patches", "elements", "refined", "solve_s", "refine_s", "eval_s",
-            "seconds", "residual", "balance", "error"]
+            "seconds", "residual", "balance", "error", "tolerance"]
     write_csv(os.path.join(RES_DIR, "refinement.csv"), rows, cols)
     L = ["# Adaptive refinement against uniform meshes", "",
          f"`benchmarks/refinement.py`, {time.strftime('%Y-%m-%d', time.gmtime())}, {elapsed / 60:.1f} min on this "
          "machine (2 shared cores: seconds scatter, elements do not). Error: point nRMS against the converged "
          "reference (benchmarks/references/README.md, interior_reference.md); every run at the scene's preset "
          f"({', '.join(f'{k}: {v}' for k, v in SWEEP_PRESET.items() if k in scenes)}) with the patch size, "
-         "elements per patch and refinement threshold shown (refine.LEVELS = 2 passes). Elements / seconds needed: interpolated log-log "
+         "elements per patch and refinement threshold shown (refine.LEVELS = 2 passes). "
+         + (f"Stopping tolerance: interior sweep {sweep_tolerance:g} (--tolerance)" if sweep_tolerance else
+            "Stopping tolerance: each run its preset's")
+         + (f", interior reference {reference_tolerance():g} (its meta). "
+            if "interior" in scenes and reference_tolerance() else ". ")
+         + (note + " " if note else "")
+         + "Elements / seconds needed: interpolated log-log "
          "along each approach's front between the sweep points that bracket the level ('<=' : the cheapest "
          "run already reaches it).", "",
          "| scene | error | uniform elements | refined elements | uniform / refined | uniform s | refined s |",
@@ -275,10 +340,11 @@ def write_outputs(rows, elapsed, scenes):
             L.append(f"| {sc} | {lev:.0%} | {fmt(ue, un, lambda v: f'{v:,.0f}')} | {fmt(re_, rn, lambda v: f'{v:,.0f}')} "
                      f"| {ratio} | {fmt(us, usn, lambda v: f'{v:.1f}')} | {fmt(rs_, rsn, lambda v: f'{v:.1f}')} |")
     L += ["", "## Every run", "",
-          "| scene | approach | settings | patches | elements | refined patches | solve s | of it refinement s "
-          "| eval s | point nRMS | balance |", "|" + "---|" * 11]
+          "| scene | approach | settings | tolerance | patches | elements | refined patches | solve s "
+          "| of it refinement s | eval s | point nRMS | balance |", "|" + "---|" * 12]
     for r in sorted(rows, key=lambda r: (r["scene"], r["approach"], r["elements"])):
-        L.append(f"| {r['scene']} | {r['approach']} | {r['label']} | {r['patches']} | {r['elements']:,} "
+        tol = f"{r['tolerance']:g}" if r.get("tolerance") else ""
+        L.append(f"| {r['scene']} | {r['approach']} | {r['label']} | {tol} | {r['patches']} | {r['elements']:,} "
                  f"| {r['refined']} | {r['solve_s']:.1f} | {r['refine_s']:.1f} | {r['eval_s']:.1f} "
                  f"| {r['error']:.2%} | {r['balance']:.0e} |")
     with open(os.path.join(RES_DIR, "refinement.md"), "w") as fh:
@@ -291,6 +357,15 @@ def main():
     ap.add_argument("--rebuild-references", action="store_true", help="remake the interior reference")
     ap.add_argument("--timeout", type=float, default=1800, help="seconds per configuration")
     ap.add_argument("--keep", help="a previous refinement.csv: its rows of the scenes not run now go into the tables")
+    ap.add_argument("--tolerance", type=float, help="stopping tolerance of every interior sweep run "
+                    "(default: the preset's)")
+    ap.add_argument("--ref-tolerance", type=float, help="stopping tolerance of a rebuilt interior reference "
+                    f"(default: REF_SETTINGS' {REF_SETTINGS['tolerance']:g})")
+    ap.add_argument("--tolerance-study", help="comma-separated tolerances: solve one uniform interior "
+                    "configuration (--study-config) at each, report the point nRMS between them, and stop")
+    ap.add_argument("--study-config", default="8,2", help="patch fraction denominator, elements per patch "
+                    "of --tolerance-study (default 8,2: patch_fraction 1/8, 2 x 2 elements)")
+    ap.add_argument("--note", default="", help="text added to the results' header")
     ap.add_argument("--worker", help=argparse.SUPPRESS)
     ap.add_argument("--extract", help=argparse.SUPPRESS)
     ap.add_argument("--tmp", help=argparse.SUPPRESS)
@@ -302,17 +377,30 @@ def main():
     if a.worker:
         print(json.dumps(worker(json.loads(a.worker), a.tmp, a.out)))
         return
+    for name in ("tolerance", "ref_tolerance"):
+        v = getattr(a, name)
+        if v is not None and not 0 < v < 1:
+            raise SystemExit(f"--{name.replace('_', '-')} {v:g} must lie in (0, 1)")
     with tempfile.TemporaryDirectory() as tmp:
+        if a.tolerance_study:
+            pf, epp = (int(x) for x in a.study_config.split(","))
+            tolerance_study([float(t) for t in a.tolerance_study.split(",")], pf, epp, tmp, a.timeout)
+            return
         scenes = a.scenes.split(",")
         if "interior" in scenes and (a.rebuild_references or not os.path.exists(INTERIOR_REF)):
-            rebuild_interior_reference(tmp, a.timeout * 2)
+            rebuild_interior_reference(tmp, a.timeout * 2, a.ref_tolerance)
+        elif a.ref_tolerance is not None:
+            raise SystemExit("--ref-tolerance only applies with --rebuild-references (and the interior scene)")
         t0 = time.perf_counter()
         rows = []
         for sc in scenes:
             _, _, _, ref = build(sc, tmp)
             for approach, label, ov in sweep(sc):
                 try:
-                    row, values = spawn(dict(scene=sc, settings=dict(ov, preset=SWEEP_PRESET[sc])), tmp, a.timeout)
+                    st = dict(ov, preset=SWEEP_PRESET[sc])
+                    if sc == "interior" and a.tolerance is not None:
+                        st["tolerance"] = a.tolerance
+                    row, values = spawn(dict(scene=sc, settings=st), tmp, a.timeout)
                 except Exception as e:  # noqa: BLE001 - one failed configuration must not lose the study
                     print(f"  {sc:9s} {label}: FAILED {str(e).strip().splitlines()[-1:]}", flush=True)
                     continue
@@ -324,7 +412,8 @@ def main():
             kept = _read_rows(a.keep, exclude=scenes)
             rows = kept + rows
             scenes = list(dict.fromkeys([r["scene"] for r in kept])) + scenes
-        write_outputs(rows, time.perf_counter() - t0, scenes)
+        write_outputs(rows, time.perf_counter() - t0, scenes,
+                      a.tolerance if "interior" in scenes else None, a.note)
 
 
 def _read_rows(path, exclude):
@@ -334,7 +423,8 @@ def _read_rows(path, exclude):
         for r in csv.DictReader(fh):
             if r["scene"] in exclude:
                 continue
-            out.append({k: (int(v) if k in ints else v if k in ("scene", "approach", "label") else float(v))
+            out.append({k: (int(v) if k in ints else v if k in ("scene", "approach", "label")
+                            else None if v in ("", None) else float(v))
                         for k, v in r.items()})
     return out
 
