@@ -23,7 +23,7 @@ class Settings:
     coarse_below: float = 0.1            # patches whose first shot is weaker than this share of the
                                          # strongest get half the resolution (0 = never)
     method: str = "hemicube"
-    tolerance: float = 1e-3              # stop when unsent flux < tolerance x emitted
+    tolerance: float = 1e-3              # stop when unsent flux < tolerance x (emitted - escaped)
     max_shots: int | None = None
     time_budget: float | None = None     # seconds; None = no budget (deterministic)
     seed: int = 1

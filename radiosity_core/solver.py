@@ -1,5 +1,6 @@
 """Progressive refinement radiosity (Cohen et al. 1988): shoot from the patch with the most unsent
-flux until the unsent flux is below tolerance x emitted (or a shot/time budget ends the solve).
+flux until the unsent flux is below tolerance x the light still in the scene (emitted minus
+escaped), or a shot/time budget ends the solve.
 
 Stages: 1. direct light from point/spot/sun lights and sky onto every element (shadow rays);
 2. each emitting patch shoots its emission once with exact receiver-side factors (the direct light,
@@ -161,7 +162,12 @@ class Solver:
         return u
 
     def residual(self):
-        e = self.emitted.sum()
+        """Unsent flux relative to the light still in the scene (absorbed, or waiting to be shot), not
+        to all that entered: light that escaped brightens nothing. Under a sky much of what enters
+        falls on the outside of a room and goes back up; measured against all of it, the dim inside
+        stopped early (a skylight room's inside floor 15 % dark at draft, 1.4 % at medium; now 7 % and
+        0.7 %, tests/core/test_stopping.py)."""
+        e = float(self.emitted.sum() - self.escaped.sum())
         return float(self.unsent_flux().sum() / e) if e > 0 else 0.0
 
     # -- stages --------------------------------------------------------------------------------------
