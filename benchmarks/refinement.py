@@ -3,7 +3,7 @@ Cornell box and the furnished interior, each measured against a converged soluti
 
     .venv/bin/python benchmarks/refinement.py                        # the study (~25 min on 2 cores)
     .venv/bin/python benchmarks/refinement.py --scenes cornell       # one scene
-    .venv/bin/python benchmarks/refinement.py --rebuild-references   # remake the interior reference (~15 min)
+    .venv/bin/python benchmarks/refinement.py --rebuild-references   # remake the interior reference (5-15 min)
     .venv/bin/python benchmarks/refinement.py --scenes interior --tolerance 2e-5 --keep benchmarks/results/refinement.csv
                                  # the interior sweep at another stopping tolerance, the Cornell rows kept
     .venv/bin/python benchmarks/refinement.py --rebuild-references --ref-tolerance 1e-5 --scenes interior
