@@ -83,6 +83,8 @@ class Model:
         d = self.disc
         g = d.tri_geom[np.maximum(tri, 0)]
         back = (tri >= 0) & (np.einsum("ij,ij->i", dirs, d.geom_normal[g]) > 0) & (d.geom_back[g] < 0)
+        if self.caster.transmissive:   # behind a window pane or a see-through emitter is not inside
+            back &= self.caster._opaque[np.maximum(tri, 0)]
         return back.reshape(-1, 5).sum(axis=1) >= 3
 
     def classify_buried(self, samples_per_side=3):

@@ -229,3 +229,29 @@ def test_opaque_scene_plans_no_transmission_and_casts_no_extra_ray():
     E_board = boarded.evaluate(B_FLOOR_PTS, [4] * len(B_FLOOR_PTS), quantity="irradiance")[0]
     E_glazed = glazed.evaluate(B_FLOOR_PTS, [4] * len(B_FLOOR_PTS), quantity="irradiance")[0]
     assert np.all(E_board == 0) and np.all(E_glazed > 0)
+
+
+@pytest.mark.parametrize("tau", [0.0, 1.0])
+def test_only_an_opaque_back_buries_what_lies_behind_it(tau):
+    """A ceiling 1 cm above a one-sided face whose black back turns to it: an opaque face buries the
+    ceiling there (it is inside something), a see-through one (a Blender area light, which Cycles
+    treats as no surface, or a pane) does not: the ceiling above it receives what the ceiling beside
+    it does."""
+    s = rc.Scene()
+    wall = s.add_material(reflectance=(0.6,) * 3)
+    add_box(s, (0, 4, 0, 4, 0, 3), wall)
+    lamp = s.add_material(emission=(5.0,) * 3, transmittance=(tau,) * 3)
+    s.add_mesh(rect_z(1.5, 2.5, 1.5, 2.5, 2.99, up=False), [[0, 1, 2, 3]], material=lamp)
+    r = rc.solve(s, rc.Settings.preset("draft"))
+    m = r._model
+    c = m.disc.e_centroid / m.scale + m.centre
+    ceiling = np.abs(c[:, 2] - 3.0) < 1e-9
+    off = np.max(np.abs(c[:, :2] - 2.0), axis=1)
+    above, beside = ceiling & (off < 0.45), ceiling & (off > 0.55) & (off < 1.0)
+    assert above.any() and beside.any()
+    L = r.element_radiance[:, 0]
+    if tau == 0:
+        assert np.all(m.free[above] == 0) and np.all(L[above] == 0)
+    else:
+        assert np.all(m.free[above] == 1)
+        assert abs(L[above].mean() / L[beside].mean() - 1) < 0.15
