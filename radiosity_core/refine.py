@@ -6,15 +6,16 @@ and skylight are reconstructed from element values through shared corner values.
 subdivided where that reconstruction departs from the element's own value by more than
 `settings.refine` of the scene's mean radiance (the corner spread, in the units the point nRMS counts):
 beside contact lines and in corners, where the window's skylight ends, near bright surfaces. Flat,
-evenly lit walls stay coarse. Up to LEVELS passes, each halving the elements of the patches still
-flagged, so the finest elements gather where the light changes fastest.
+evenly lit walls stay coarse. Up to settings.refine_levels passes, each halving the elements of the
+patches still flagged, so the finest elements gather where the light changes fastest.
 
 Patches, their rows and every flux already shot stay as they are (nothing restarts). Each pass gives
 the children of a refined element:
-  - direct light from emitting patches and incoming indirect light: the parent's received flux, split
-    by the children's own exact factors (Lambert with shadow rays) to the emitters, resp. to the
-    patches that shot reflected light (the strongest and the near ones; the rest of the parent's
-    indirect light, from the others, evenly), so the parent's sum and the flux balance are untouched;
+  - direct light from emitting patches: the parent's received flux, split by the children's own
+    exact factors (Lambert with shadow rays) to the emitters, so the parent's sum is untouched;
+  - incoming reflected light: gathered at each child from every patch that shot reflected light,
+    with exact factors (the parent's value was a hemi-cube pixel count, noisy for small elements);
+    the difference to the parent's share is booked like the sky's below;
   - skylight and point/sun light: their own value, evaluated at the child (the parent's one sample
     was a poor integral across a shadow edge); the difference to the parent's share is light that
     entered the scene, so it is added to `emitted`, and what the children reflect of it beyond
@@ -23,12 +24,9 @@ import numpy as np
 
 from . import lights
 from .formfactors import FormFactors, per_band
-from .grid import PointGrid
 from .interpolation import CornerValues, locate
 from .model import Model
 
-TOP_SHOOTERS = 64
-LEVELS = 2               # refinement passes: elements of patches flagged in both get 4 x finer
 
 
 def indicator(d, area, interpolated, radiance):
@@ -54,9 +52,10 @@ def patch_sizes(d):
 
 def refine(solver, scene, backend, levels=None):
     """Subdivide fast-changing elements of a converged solver in place, in up to `levels` passes
-    (default LEVELS). Returns the number of patches refined (at least once)."""
+    (default settings.refine_levels: elements of patches flagged in every pass get 2^levels x
+    finer). Returns the number of patches refined (at least once)."""
     refined = set()
-    for _ in range(LEVELS if levels is None else levels):
+    for _ in range(solver.settings.refine_levels if levels is None else levels):
         flagged = _refine_once(solver, scene, backend)
         if not flagged.size:
             break
@@ -106,11 +105,23 @@ def _refine_once(solver, scene, backend):
     w_dir, w_ind = by_area.copy(), by_area.copy()
     if kids.size:
         w_dir[kids] = _emitter_weights(solver, m1, ff1, kids) * area1[kids, None]
-        w_ind[kids] = _indirect_weights(solver, m1, ff1, kids, flagged, parent, rest0, solver.area) \
-            * area1[kids, None]
+        # the children's reflected light gathered anew with exact factors: the parent's share came
+        # from hemi-cube pixel counts, and the finer the element the more of a coin toss that is
+        # (Cornell box, 1/12 patches refined at 0.02: point nRMS 0.63 % with it, 0.75 % when the
+        # parent's share was split by the strongest shooters' exact factors; a uniform mesh of as
+        # many elements 0.71 %)
+        w_ind[kids] = _gathered_irradiance(solver, m1, ff1, kids) * area1[kids, None]
     emitter1 = _redistribute(emitter0, parent, w_dir, area1)
     rest1 = _redistribute(rest0, parent, w_ind, area1)
     tail1 = _redistribute(tail0, parent, w_ind, area1)
+    if kids.size:
+        # what the gather finds beyond the parents' share is light that entered and was absorbed, as
+        # for the sky below (a few 1e-4 of the emitted light)
+        g = (w_ind[kids] - rest1[kids]).sum(axis=0)
+        rest1[kids] = w_ind[kids]
+        solver.emitted += g
+        solver.absorbed += g
+        solver.refine_gain += float(g.sum())
     unsent1 = _redistribute(solver.unsent, parent, by_area, area1)
     # lights and sky: each child its own value (the others keep their parent's)
     lamps1 = _redistribute(lamps0, parent, by_area, area1)
@@ -191,44 +202,17 @@ def _emitter_weights(solver, m1, ff1, kids):
     return out[:, :nb]
 
 
-def _indirect_weights(solver, m1, ff1, kids, flagged, parent, received0, area0):
-    """Irradiance at each child from the patches that shot reflected light: the strongest shooters
-    everywhere, and every shooter near the refined patches (those make the gradients); plus, evenly
-    over the parent, what these shooters do not account for of the parent's received irradiance (the
-    other shooters' light: far and weak, so flat across one element; without it the covered part's
-    relative gradient would be imposed on all of the parent's light)."""
-    out = _covered_irradiance(solver, m1, ff1, kids, flagged)
-    nb = out.shape[1]
-    pk = parent[kids]
-    a = ff1.area[kids]
-    for c in range(nb):
-        cov = np.bincount(pk, weights=out[:, c] * a, minlength=len(area0))      # covered flux per parent
-        rest = np.maximum(received0[:, c] - cov, 0.0) / np.maximum(area0, 1e-300)
-        out[:, c] += rest[pk]
-    return out
-
-
-def _covered_irradiance(solver, m1, ff1, kids, flagged):
-    """Irradiance at each child from the strongest shooters and the shooters near the refined patches."""
+def _gathered_irradiance(solver, m1, ff1, kids):
+    """Irradiance at each child from every patch that shot reflected light, with exact factors
+    (Lambert, shadow rays): what the children receive, free of the hemi-cube's pixel counts."""
     d1 = m1.disc
     nb = solver.bands
-    S = solver.shot_indirect                           # (P, nb) reflected flux each patch has shot
-    power = S.sum(axis=1)
-    top = np.argsort(-power)[:TOP_SHOOTERS]
-    top = top[power[top] > 0]
-    grid = PointGrid(d1.p_centroid, max(float(np.median(d1.p_size)) * 3, 1e-9))
-    near = set()
-    for p in flagged:
-        near.update(grid.within(d1.p_centroid[p], solver.settings.near_field * d1.p_size[p]).tolist())
-    shooters = set(top.tolist()) | {j for j in near if power[j] > 0}
+    S = solver.shot_indirect
     out = np.zeros((kids.size, nb))
     kid_pts = m1.rep[kids]
-    for j in shooters:
+    for j in np.flatnonzero(S.sum(axis=1) > 0):
         rel = kid_pts - d1.p_centroid[j]
-        front = (rel @ d1.p_normal[j] > 1e-9) & (d1.e_patch[kids] != j)
-        if j not in top:   # a near shooter: only the children it is near
-            front &= np.linalg.norm(rel, axis=1) < solver.settings.near_field * d1.p_size[j] * 2
-        idx = np.flatnonzero(front)
+        idx = np.flatnonzero((rel @ d1.p_normal[j] > 1e-9) & (d1.e_patch[kids] != j))
         if not idx.size:
             continue
         F, _ = ff1.exact(j, kids[idx])

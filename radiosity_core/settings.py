@@ -38,6 +38,7 @@ class Settings:
     row_cache_mb: float = 1024.0         # memory for cached hemi-cube rows (reshooting costs no rays)
     refine: float = 0.0                  # adaptive refinement threshold on the indirect light's spread
                                          # within an element, relative to its radiance (0 = off)
+    refine_levels: int = 2               # refinement passes: each halves the elements still flagged
     accelerate: bool = True              # extrapolate the geometric tail once it is regular (rho near 1)
     force: frozenset = field(default_factory=frozenset)  # effects forced on (see analysis.py)
 
@@ -54,6 +55,8 @@ class Settings:
             raise RadiosityError(f"patch_fraction {self.patch_fraction} must lie in (0, 1]")
         if self.elements_per_patch < 1:
             raise RadiosityError("elements_per_patch must be at least 1")
+        if self.refine_levels < 1:
+            raise RadiosityError("refine_levels must be at least 1")
         for name in ("patch_size", "element_size", "time_budget"):
             v = getattr(self, name)
             if v is not None and not v > 0:

@@ -118,3 +118,28 @@ def test_cornell_refinement_keeps_balance_and_averages():
     L = ref.radiance_at(pts, [0, 0])
     assert np.all(np.isfinite(L)) and np.all(L >= 0) and L.sum() > 0
     assert not np.any(ref.element_radiance < 0)
+
+
+def test_cornell_refined_beats_a_uniform_mesh_of_as_many_elements():
+    """Against the converged Cornell box (benchmarks/references/cornell_reference.npz, point nRMS at its
+    lightmap texels): patches 1/12 with one element each, refined once where the light bends, against
+    uniform patches 1/16 with one element each (as many elements). The children gather their
+    reflected light with exact factors; the hemi-cube's pixel counts they used to inherit from their
+    parents left the refined mesh behind the uniform one. Measured: refined 0.63 % with 3,231
+    elements (0.75 % before the gather), uniform 0.71 % with 3,125."""
+    import os
+    z = np.load(os.path.join(os.path.dirname(__file__), "..", "..", "benchmarks", "references",
+                             "cornell_reference.npz"))
+    pts, fids, L_ref = z["points"], z["faces"], z["point"]
+    seen = L_ref.max(axis=1) > 0
+    s, _ = cornell_box()
+
+    def err(r):
+        L = r.radiance_at(pts[seen], fids[seen])
+        return float(np.sqrt(np.sum((L - L_ref[seen]) ** 2) / np.sum(L_ref[seen] ** 2)))
+    refined = rc.solve(s, rc.Settings.preset("medium", patch_fraction=1 / 12, elements_per_patch=1, refine=0.02,
+                                             refine_levels=1))
+    uniform = rc.solve(s, rc.Settings.preset("medium", patch_fraction=1 / 16, elements_per_patch=1))
+    assert refined.stats["elements"] < 1.1 * uniform.stats["elements"]
+    assert err(refined) < 0.95 * err(uniform), (err(refined), err(uniform))
+    assert balance(refined.stats) < 1e-12
