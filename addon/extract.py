@@ -425,8 +425,6 @@ def extract(scene, depsgraph, *, selected_only=False, view_layer=None):
                           and face_emission[c.faces.start:c.faces.stop].max(initial=0.0) > 0]
     if two_sided_emitters:
         warn(f"Emissive open surfaces emit from both sides, as in Cycles: {_names(two_sided_emitters)}")
-    if any(c.is_light for c in chunks):
-        warn("Area lights are emitting surfaces that also absorb light falling on them")
     counts = dict(surfaces=len(chunks), triangles=n_faces, lights=len(lights), instances=n_instances,
                   writable=len(writable), one_sided=len(one), two_sided=len(two))
     return Extraction(core, chunks, face_reflectance, face_emission, lines, warnings, counts)
@@ -643,7 +641,9 @@ def _area_light_chunk(name, m, light, power, core, materials, warn):
     if getattr(light, "spread", np.pi) < np.pi - 1e-6:
         warn(f"Area light '{name}': spread below 180 degrees is not modelled (it emits diffusely)")
     key = ("__area_light__", name)
-    mid = core.add_material(reflectance=(0.0, 0.0, 0.0), emission=tuple(radiance))
+    # a Cycles light is no surface: light from the room passes it and reaches the ceiling behind it,
+    # so the emitting rectangle lets everything through (a thin filter of transmittance 1)
+    mid = core.add_material(reflectance=(0.0, 0.0, 0.0), emission=tuple(radiance), transmittance=(1.0, 1.0, 1.0))
     materials.params[mid] = (np.zeros(3), radiance)
     materials.cache[key] = mid
     nl = len(world_v)

@@ -168,6 +168,29 @@ def test_area_light_becomes_one_sided_emitter(build):
     assert (n[:, 2] < 0).all()  # front = the light's -Z, towards the floor
 
 
+def test_area_light_lets_room_light_through_as_in_cycles(build):
+    """A Cycles light is no surface: light from the room passes it. So the ceiling 1 cm above a 1 m
+    area light receives the room's reflected light as the ceiling beside it does (an opaque
+    emitter would shadow it and swallow what falls on it: with it, the interior's area light came
+    out 2.4 % darker than Cycles, 1.4 % now; benchmarks/results/lightmap_cycles_interior_by_light.txt)."""
+    import radiosity_core as rc
+    build.box_room("Room")
+    build.light("Panel", "AREA", location=(2.0, 2.0, 2.99), energy=200.0, size=1.0)
+    ex = _extract()
+    r = rc.solve(ex.scene, rc.Settings.preset("draft"))
+    m = r._model
+    d = m.disc
+    c = d.e_centroid / m.scale + m.centre
+    room = _chunk(ex, "Room")
+    ceiling = np.isin(d.e_face, np.arange(room.faces.start, room.faces.stop)) & (np.abs(c[:, 2] - 3.0) < 1e-6) \
+        & (d.e_side > 0)
+    off = np.max(np.abs(c[:, :2] - 2.0), axis=1)
+    L = r.element_radiance[:, 0]
+    above, beside = L[ceiling & (off < 0.45)], L[ceiling & (off > 0.55) & (off < 1.0)]
+    assert above.size and beside.size and above.min() > 0
+    assert abs(above.mean() / beside.mean() - 1) < 0.15
+
+
 def test_world_colour_is_the_sky(build):
     build.grid("Floor", 1.0, 1)
     build.world((0.2, 0.4, 0.8), 2.0)
