@@ -266,6 +266,9 @@ def sweep(scene):
                                   dict(patch_fraction=1 / pf, elements_per_patch=e)))
     ref = lambda pf, e, t: C.append(("refined", f"patch_fraction=1/{pf} elements_per_patch={e} refine={t:g}",
                                      dict(patch_fraction=1 / pf, elements_per_patch=e, refine=t)))
+    ref1 = lambda pf, e, t: C.append(("refined", f"patch_fraction=1/{pf} elements_per_patch={e} refine={t:g} "
+                                      "refine_levels=1",
+                                      dict(patch_fraction=1 / pf, elements_per_patch=e, refine=t, refine_levels=1)))
     if scene == "cornell":
         for pf in (5, 8, 12):
             for e in (1, 2, 3):
@@ -275,6 +278,8 @@ def sweep(scene):
         for pf, e, t in ((5, 1, 0.05), (5, 1, 0.02), (8, 1, 0.05), (8, 1, 0.02), (8, 1, 0.01), (12, 1, 0.05),
                          (12, 1, 0.02), (12, 1, 0.01), (16, 1, 0.05), (8, 2, 0.02)):
             ref(pf, e, t)
+        for pf, e, t in ((12, 1, 0.02), (12, 1, 0.01), (16, 1, 0.02), (8, 2, 0.02)):
+            ref1(pf, e, t)
     else:
         for pf in (4, 6, 8, 12):
             for e in (1, 2):
@@ -283,6 +288,8 @@ def sweep(scene):
         for pf, e, t in ((4, 1, 0.05), (4, 1, 0.02), (6, 1, 0.05), (6, 1, 0.02), (8, 1, 0.05), (8, 1, 0.02),
                          (12, 1, 0.05)):
             ref(pf, e, t)
+        for pf, e, t in ((8, 1, 0.02), (12, 1, 0.02)):
+            ref1(pf, e, t)
     return C
 
 
@@ -315,7 +322,7 @@ def write_outputs(rows, elapsed, scenes, sweep_tolerance=None, note=""):
          "machine (2 shared cores: seconds scatter, elements do not). Error: point nRMS against the converged "
          "reference (benchmarks/references/README.md, interior_reference.md); every run at the scene's preset "
          f"({', '.join(f'{k}: {v}' for k, v in SWEEP_PRESET.items() if k in scenes)}) with the patch size, "
-         "elements per patch and refinement threshold shown (refine.LEVELS = 2 passes). "
+         "elements per patch and refinement threshold shown (2 passes unless refine_levels=1). "
          + (f"Stopping tolerance: interior sweep {sweep_tolerance:g} (--tolerance)" if sweep_tolerance else
             "Stopping tolerance: each run its preset's")
          + (f", interior reference {reference_tolerance():g} (its meta). "
