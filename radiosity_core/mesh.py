@@ -310,8 +310,11 @@ def discretise(scene, settings, centre, scale, patch_m=None):
     _within_budget(records, settings.max_elements, warnings)
     if len(records) <= settings.contact_max_faces:
         hidden = contact.hide_coplanar(records, [emissive[r["material"]] for r in records])
+        gone = {r["face"] for r in records if not r["polys"]}
         for face, top in hidden:
-            warnings.append(f"face {face}: the part under coplanar face {top} is hidden (left out)")
+            what = "all of it" if face in gone else "the part beneath"
+            warnings.append(f"face {face}: hidden under coplanar face {top} ({what}, left out)")
+        records = [r for r in records if r["polys"]]   # wholly covered: no pieces, as a skipped face
     cuts = contact.cut_faces(records) if len(records) <= settings.contact_max_faces else 0
     if len(records) > settings.contact_max_faces:
         warnings.append(f"{len(records)} faces: more than contact_max_faces ({settings.contact_max_faces}), "

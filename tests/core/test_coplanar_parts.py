@@ -38,7 +38,7 @@ def test_decal_on_the_floor_hides_the_floor_beneath():
     c = centroids(r, floor)
     under = (c[:, 0] > 0.2) & (c[:, 0] < 0.7) & (c[:, 1] > -0.3) & (c[:, 1] < 0.2)
     assert len(c) and not under.any()
-    assert any(f"face {floor}: the part under coplanar face {decal}" in w for w in r.stats["warnings"])
+    assert any(f"face {floor}: hidden under coplanar face {decal} (the part beneath" in w for w in r.stats["warnings"])
     # the floor's area is what is left of it
     assert abs(r.face_area[floor] - (16 - 0.25)) < 1e-9
     bare, f0, _ = floor_scene()
@@ -88,3 +88,19 @@ def test_joined_loose_parts_discretise_as_separate_meshes():
     assert ca.shape == cb.shape and np.abs(ca - cb).max() < 1e-12
     assert a.stats["contact_cuts"] == b.stats["contact_cuts"] > 0      # the box still cuts the floor
     assert a.stats["buried_elements"] == b.stats["buried_elements"] > 0
+
+
+def test_a_face_wholly_under_an_emitter_is_left_out():
+    """A lamp quad exactly over a ceiling quad (an emitter on top): the ceiling is left out whole, as
+    a skipped face (0, not visible), with a warning; the floor still gets the lamp's light."""
+    s = rc.Scene()
+    white = s.add_material(reflectance=(0.5,) * 3)
+    lamp = s.add_material(emission=(5.0,) * 3)
+    floor = s.add_mesh(rect_z(0, 2, 0, 2, 0), [[0, 1, 2, 3]], material=white)[0]
+    ceiling = s.add_mesh(rect_z(0, 2, 0, 2, 2, up=False), [[0, 1, 2, 3]], material=white)[0]
+    light = s.add_mesh(rect_z(0, 2, 0, 2, 2, up=False), [[0, 1, 2, 3]], material=lamp)[0]
+    r = rc.solve(s, rc.Settings.preset("draft"))
+    assert any(f"face {ceiling}: hidden under coplanar face {light} (all of it" in w for w in r.stats["warnings"])
+    L, vis = r.evaluate(np.array([[1.0, 1.0, 2.0]]), ceiling)
+    assert not vis.any() and np.all(L == 0)
+    assert np.all(r.face_radiance[floor] > 0) and np.allclose(r.face_radiance[light], 5.0)
