@@ -254,16 +254,16 @@ def _cell_m(patch_m, first_patch, count, m, two_sided):
 
 def discretise(scene, settings, centre, scale, patch_m=None):
     """Split every face of `scene` into patches and elements (normalised frame). Each loose part of
-    a mesh is sized by its own extent (parts.py); an emitting part by the scene's (its direct light is evaluated exactly at the
-    receivers, so its patches only stratify the shadow rays and need not be fine)."""
+    a mesh (parts.py) is sized by its own extent; an emitting part by the scene's (its direct light
+    is evaluated exactly at the receivers, so its patches only stratify the shadow rays and need not
+    be fine)."""
     emissive = np.array([np.any(m.emission > 0) for m in scene.materials]) if scene.materials else np.zeros(0, bool)
     b = _Builder()
     warnings = []
-    # a small object is sized as if it were half the typical mesh: many small objects must not
-    # each cost as many patches as a wall (the typical mesh, not the scene, so one huge ground
-    # plane does not coarsen everything else)
-    # each loose part is an object of its own: a room and the box in it sized the same whether they
-    # come as two meshes or joined into one
+    # each loose part is an object of its own (a room and the box in it are sized the same whether
+    # they come as two meshes or joined into one); a small one is sized as if it were half the
+    # typical part: many small objects must not each cost as many patches as a wall (the typical
+    # part, not the scene, so one huge ground plane does not coarsen everything else)
     loose = [parts.loose_parts((m.vertices - centre) * scale, m.polygons) for m in scene.meshes]
     extents = [extent((m.vertices[u] - centre) * scale) for m, (_, used) in zip(scene.meshes, loose) for u in used]
     typical = float(np.median(extents)) if extents else 1.0
