@@ -425,6 +425,8 @@ def extract(scene, depsgraph, *, selected_only=False, view_layer=None):
                           and face_emission[c.faces.start:c.faces.stop].max(initial=0.0) > 0]
     if two_sided_emitters:
         warn(f"Emissive open surfaces emit from both sides, as in Cycles: {_names(two_sided_emitters)}")
+    if any(c.is_light for c in chunks):
+        warn("Area lights emit from their front and let other light through, as in Cycles")
     counts = dict(surfaces=len(chunks), triangles=n_faces, lights=len(lights), instances=n_instances,
                   writable=len(writable), one_sided=len(one), two_sided=len(two))
     return Extraction(core, chunks, face_reflectance, face_emission, lines, warnings, counts)
