@@ -28,7 +28,6 @@ from .interpolation import CornerValues, locate
 from .model import Model
 
 
-
 def indicator(d, area, interpolated, radiance):
     """Per element: how far the corners' interpolated values depart from its own value (largest over
     corners, RGB sum), relative to the scene's area-mean radiance (RGB sum)."""
