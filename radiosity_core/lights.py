@@ -84,14 +84,20 @@ def sky_open_fraction(model, points, normals, offsets, resolution=None):
     return out, rays
 
 
-def lamp_and_sky_irradiance(model, points, normals, offsets):
-    """Irradiance (N,3) at receiver points from the point/spot and sun lights, and (N,3) from the
-    sky (None without one): what the solver's lights stage delivers, and refinement re-evaluates."""
+def lamp_irradiance(model, points, normals, offsets):
+    """Irradiance (N,3) at receiver points from all point/spot and sun lights (shadow rays)."""
     lamps = np.zeros((len(points), 3))
     for L in model.lights["point"]:
         lamps += point_irradiance(model, L, points, normals, offsets)[0]
     for S in model.lights["sun"]:
         lamps += sun_irradiance(model, S, points, normals, offsets)[0]
+    return lamps
+
+
+def lamp_and_sky_irradiance(model, points, normals, offsets):
+    """Irradiance (N,3) at receiver points from the point/spot and sun lights, and (N,3) from the
+    sky (None without one): what the solver's lights stage delivers, and refinement re-evaluates."""
+    lamps = lamp_irradiance(model, points, normals, offsets)
     sky = None
     if np.any(model.sky > 0):
         open_frac, _ = sky_open_fraction(model, points, normals, offsets)

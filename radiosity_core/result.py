@@ -160,10 +160,4 @@ class Result:
             F, _ = ff.exact(j, None, points=p[front], normals=n[front], offsets=off[front], direct=True,
                             samples=shadow_samples)
             out[front] += scale * per_band(F) * Le[None, :]
-        for L in m.lights["point"]:
-            e, _ = lights.point_irradiance(m, L, p, n, off)
-            out += e / np.pi
-        for S in m.lights["sun"]:
-            e, _ = lights.sun_irradiance(m, S, p, n, off)
-            out += e / np.pi
-        return out
+        return out + lights.lamp_irradiance(m, p, n, off) / np.pi
