@@ -45,7 +45,7 @@ import time
 import numpy as np
 
 from cycles_reference import cycles_bake
-from tables import write_csv
+from tables import point_nrms, write_csv
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
@@ -273,18 +273,17 @@ def face_errors(scene_name, face, ref):
     return float(np.sqrt(np.mean(rel ** 2))), float(rel.max())
 
 
-def point_errors(p, g, surf=None):
-    p, g = np.asarray(p).sum(1), np.asarray(g).sum(1)
+def point_errors(values, ref, surf=None):
+    out = dict(pt_nrms=point_nrms(values, ref))
+    p, g = np.asarray(values).sum(1), np.asarray(ref).sum(1)
     seen = g > 0                        # points buried under the blocks (reference 0) are left out
     p, g = p[seen], g[seen]
-    surf = None if surf is None else np.asarray(surf)[seen]
-    out = dict(pt_nrms=float(np.sqrt(np.mean((p - g) ** 2)) / g.mean()))
     bright = g > 0.1 * g.max()
     rel = np.abs(p[bright] - g[bright]) / g[bright]
     out.update(pt_relrms=float(np.sqrt(np.mean(rel ** 2))), pt_max=float(rel.max()))
     if surf is not None:
-        f = surf == "floor"
-        out["floor_nrms"] = float(np.sqrt(np.mean((p[f] - g[f]) ** 2)) / g[f].mean())
+        f = np.asarray(surf) == "floor"
+        out["floor_nrms"] = point_nrms(np.asarray(values)[f], np.asarray(ref)[f])
     return out
 
 

@@ -51,7 +51,7 @@ import time
 
 import numpy as np
 
-from tables import write_csv
+from tables import point_nrms as nrms, write_csv
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
@@ -186,12 +186,6 @@ def spawn(spec, tmp, timeout):
     if p.returncode:
         raise RuntimeError(p.stderr[-2000:])
     return json.loads(p.stdout.strip().splitlines()[-1]), np.load(out)
-
-
-def nrms(values, ref):
-    p, g = np.asarray(values).sum(1), np.asarray(ref).sum(1)
-    seen = g > 0
-    return float(np.sqrt(np.mean((p[seen] - g[seen]) ** 2)) / g[seen].mean())
 
 
 def rebuild_interior_reference(tmp, timeout, tolerance=None):
