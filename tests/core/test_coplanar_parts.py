@@ -10,6 +10,7 @@ import numpy as np
 
 import radiosity_core as rc
 from closed_form import add_box, rect_z
+from radiosity_core.scenes import box_inward
 
 
 def floor_scene(decal=None):
@@ -65,14 +66,10 @@ def _box_on_floor(joined):
     white = s.add_material(reflectance=(0.5,) * 3)
     lamp = s.add_material(emission=(10.0,) * 3)
     fl = rect_z(-2, 2, -2, 2, 0)
-    if joined:   # the floor and the box's five faces in one mesh, sharing no vertex
-        probe = rc.Scene()
-        probe.add_material(reflectance=(0.5,) * 3)
-        add_box(probe, (-0.5, 0.5, -0.5, 0.5, 0, 1), 0, outward=True)
-        box = probe.meshes[0]
-        V = np.concatenate([fl, box.vertices])
-        faces = [[0, 1, 2, 3]] + [list(np.asarray(p) + 4) for p in box.polygons]
-        s.add_mesh(V, faces, material=white)
+    if joined:   # the floor and the box's six faces (outward, as add_box makes them) in one mesh
+        box = np.concatenate([q[::-1] for q in box_inward(-0.5, 0.5, -0.5, 0.5, 0, 1)])
+        faces = [[0, 1, 2, 3]] + [list(range(4 + 4 * k, 8 + 4 * k)) for k in range(6)]
+        s.add_mesh(np.concatenate([fl, box]), faces, material=white)
     else:
         s.add_mesh(fl, [[0, 1, 2, 3]], material=white)
         add_box(s, (-0.5, 0.5, -0.5, 0.5, 0, 1), white, outward=True)
