@@ -210,7 +210,10 @@ class Solver:
 
     def _pick(self):
         power = self.p_unsent.sum(axis=1)
-        j = int(np.argmax(power))
+        top = power.max()
+        # patches equal by symmetry differ only by rounding, which depends on the number of bands
+        # summed: compare on a grid of 1e-9 of the brightest, so the first of them shoots first
+        j = int(np.argmax(np.rint(power * (1e9 / top)))) if top > 0 else 0
         return j, power[j]
 
     def _shoot_unsent(self, j):

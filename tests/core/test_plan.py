@@ -36,10 +36,13 @@ def test_an_object_inside_the_room_turns_occlusion_on():
     assert plan.needs["occlusion"] is True
 
 
-def test_grey_scene_is_solved_in_one_band():
+# 3 x 3 elements: symmetric patches tie for the brightest, and which one shot first hung on the
+# rounding of a one-band against a three-band sum (5.5e-6 apart before Solver._pick compared on a grid)
+@pytest.mark.parametrize("elements_per_patch", [2, 3])
+def test_grey_scene_is_solved_in_one_band(elements_per_patch):
     s = grey_room()
-    planned = rc.solve(s, rc.Settings.preset("draft"))
-    forced = rc.solve(s, rc.Settings.preset("draft", force={"color"}))
+    planned = rc.solve(s, rc.Settings.preset("draft", elements_per_patch=elements_per_patch))
+    forced = rc.solve(s, rc.Settings.preset("draft", elements_per_patch=elements_per_patch, force={"color"}))
     assert planned.plan.needs["color"] is False and planned.stats["bands"] == 1
     assert forced.stats["bands"] == 3
     np.testing.assert_allclose(planned.face_radiance, forced.face_radiance, rtol=1e-9)
