@@ -3,10 +3,23 @@
 A corner's value is the area-weighted mean of the elements that meet there on the same surface:
 same mesh, side and material, normals within 30 degrees (so creases and material boundaries
 stay sharp, as in Blender's auto smooth) and the same side of any contact line through the corner
-(a wall standing on the floor keeps the floor's two sides apart)."""
+(a wall standing on the floor keeps the floor's two sides apart).
+
+Where the light bends, the mean would flatten it: at a contact line, and at the border of a surface
+(a ceiling meeting a wall, the edge of a light's hole), a corner takes instead the value that
+continues its element's linear profile (benchmarks/results/error_map.md: that strip holds half the
+point error). At a surface's border only in patches of at most BORDER_MAX_M x BORDER_MAX_M
+elements: smaller elements get less than a hemi-cube pixel per shot, and extrapolating doubles that
+noise at the border, more than the flattening it removes (measured: Cornell box patch 1/12, one element
+per patch, point nRMS 1.26 -> 1.06 %, two 0.56 -> 0.52 %, draft 2.53 -> 2.40 %, the interior at draft
+3.43 -> 3.16 %; with 3 x 3, medium 0.828 -> 0.837 % and the interior's medium 1.35 -> 1.40 %)."""
 import numpy as np
 
+from .grid import PointGrid
+from .mesh import patch_sizes
+
 COS_SMOOTH = np.cos(np.radians(30.0))
+BORDER_MAX_M = 2
 
 
 class CornerValues:
@@ -20,11 +33,12 @@ class CornerValues:
         _, group = np.unique(keys, axis=0, return_inverse=True)
         self._groups(d, area, ce, group.reshape(-1))
         mean = self._mean(values[ce])
-        if on_line.any():
-            # at a contact line the light bends (a shelf hides half the sky from the wall under it):
+        # a shelf hides half the sky from the wall under it; a ceiling darkens toward the wall it meets
+        bends = on_line | self._on_border(d, ce, ck, ncorner, patch_sizes(d)[d.e_patch[ce]] <= BORDER_MAX_M)
+        if bends.any():
             # there a corner takes the value that keeps its element's linear profile through the
             # element's mean and its inner corners, not the mean itself (a halo an element wide)
-            mean[on_line] = self._mean(_extrapolated(values, mean, ce, ncorner, on_line))[on_line]
+            mean[bends] = self._mean(_extrapolated(values, mean, ce, ncorner, bends))[bends]
         cv = np.zeros((E, 4, values.shape[1]))
         cv[ce, ck] = mean
         cv[d.e_nv == 3, 3] = cv[d.e_nv == 3, 2]
@@ -46,6 +60,31 @@ class CornerValues:
             compat = valid & (np.einsum("ij,ij->i", n[ce], n[ce[pc]]) > COS_SMOOTH)
             self._partners.append((pc, np.where(compat, area[ce[pc]], 0.0)))
 
+    def _on_border(self, d, ce, ck, ncorner, asked):
+        """Which of the element corners `asked` lie on the border of their surface. Candidates: the angles of the elements
+        meeting there (the corner's partners) do not close around it. A candidate is on the border
+        when one of its element's two edges there is: no other element of the surface has an edge
+        through that edge's midpoint. (A corner where finer elements meet a coarser one, along a cut
+        or a refined patch, is no border: the coarse edge runs on through it.)"""
+        nc = ncorner[ce]
+        v = d.e_verts[ce, ck]
+        nxt = np.where(ck + 1 < nc, ck + 1, 0)
+        prv = np.where(ck > 0, ck - 1, nc - 1)
+        u, w = d.e_verts[ce, nxt] - v, d.e_verts[ce, prv] - v
+        cos = np.einsum("ij,ij->i", u, w) / np.maximum(np.linalg.norm(u, axis=1) * np.linalg.norm(w, axis=1), 1e-300)
+        angle = np.arccos(np.clip(cos, -1, 1))
+        total = np.zeros(len(ce))
+        for pc, weight in self._partners:
+            total += np.where(weight > 0, angle[pc], 0.0)
+        out = asked & (total < 2 * np.pi - 1e-3)
+        if not out.any():
+            return out
+        edges = _Edges(d, ce, ck, ncorner)
+        cand = np.flatnonzero(out)
+        # the edge leaving the corner is its element's edge k; the one arriving, edge k-1
+        out[cand] = edges.open(ce[cand], ck[cand]) | edges.open(ce[cand], prv[cand])
+        return out
+
     def _mean(self, corner_values):
         """Weighted mean over each corner's partners of a value given per element corner."""
         num = np.zeros(corner_values.shape)
@@ -57,6 +96,47 @@ class CornerValues:
 
     def interpolate(self, elem, weights):
         return np.einsum("nk,nkc->nc", weights, self.cv[elem])
+
+
+class _Edges:
+    """Element edges (k: from corner k to the next), with points along each at most a typical edge
+    apart in a grid, so that the edges through a point are found among its neighbours."""
+
+    def __init__(self, d, ce, ck, ncorner):
+        self.d = d
+        nc = ncorner[ce]
+        self.a = d.e_verts[ce, ck]
+        self.b = d.e_verts[ce, np.where(ck + 1 < nc, ck + 1, 0)]
+        self.elem = ce
+        self.index = {(int(e), int(k)): i for i, (e, k) in enumerate(zip(ce, ck))}
+        self.length = np.linalg.norm(self.b - self.a, axis=1)
+        self.step = max(float(np.median(self.length)), 1e-12)
+        n = np.ceil(self.length / self.step).astype(int) + 1
+        owner = np.repeat(np.arange(len(ce)), n)
+        t = (np.arange(len(owner)) - np.repeat(np.cumsum(n) - n, n)) / np.repeat(n - 1, n)
+        pts = self.a[owner] + t[:, None] * (self.b - self.a)[owner]
+        self.owner = owner
+        self.grid = PointGrid(pts, self.step)
+
+    def open(self, elems, ks):
+        """True where edge ks of element elems has no edge of another element of its surface
+        (same mesh, side and material, normal within 30 degrees) through its midpoint."""
+        d = self.d
+        out = np.ones(len(elems), bool)
+        for i, (e, k) in enumerate(zip(elems, ks)):
+            j = self.index[(int(e), int(k))]
+            mid = (self.a[j] + self.b[j]) / 2
+            near = np.unique(self.owner[self.grid.within(mid, self.step)])
+            other = self.elem[near]
+            near = near[(other != e) & (d.e_mesh[other] == d.e_mesh[e]) & (d.e_side[other] == d.e_side[e])
+                        & (d.e_material[other] == d.e_material[e]) & (d.e_normal[other] @ d.e_normal[e] > COS_SMOOTH)]
+            if not near.size:
+                continue
+            ab = self.b[near] - self.a[near]
+            t = np.clip(np.einsum("ij,ij->i", mid - self.a[near], ab) / np.maximum(np.einsum("ij,ij->i", ab, ab), 1e-300), 0, 1)
+            gap = np.linalg.norm(mid - (self.a[near] + t[:, None] * ab), axis=1)
+            out[i] = not np.any(gap <= 1e-6 * max(self.length[j], 1e-12))
+        return out
 
 
 def _extrapolated(values, mean, ce, ncorner, on_line):

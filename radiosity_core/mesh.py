@@ -354,6 +354,16 @@ def discretise(scene, settings, centre, scale, patch_m=None):
     return disc, warnings, skipped
 
 
+def patch_sizes(d):
+    """Elements per side of each patch, from the pieces' cell tables."""
+    m = np.ones(len(d.p_area), int)
+    for p in d.pieces:
+        m[p.cell_patch] = p.cell_m
+        if p.cell_back is not None:
+            m[p.cell_patch + len(p.cell_m)] = p.cell_m
+    return m
+
+
 def _poly_props(verts, nv):
     tri = nv == 3
     v = verts.copy()

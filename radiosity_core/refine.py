@@ -25,6 +25,7 @@ import numpy as np
 from . import lights
 from .formfactors import FormFactors, per_band
 from .interpolation import CornerValues, locate
+from .mesh import patch_sizes
 from .model import Model
 
 
@@ -37,16 +38,6 @@ def indicator(d, area, interpolated, radiance):
     alive = area > 0
     mean = float(np.average(radiance[alive].sum(axis=1), weights=area[alive])) if alive.any() else 0.0
     return np.where(alive, spread / max(mean, 1e-300), 0.0)
-
-
-def patch_sizes(d):
-    """Elements per side of each patch, from the pieces' cell tables."""
-    m = np.ones(len(d.p_area), int)
-    for p in d.pieces:
-        m[p.cell_patch] = p.cell_m
-        if p.cell_back is not None:
-            m[p.cell_patch + len(p.cell_m)] = p.cell_m
-    return m
 
 
 def refine(solver, scene, backend, levels=None):
