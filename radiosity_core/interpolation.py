@@ -15,7 +15,6 @@ per patch, point nRMS 1.26 -> 1.06 %, two 0.56 -> 0.52 %, draft 2.53 -> 2.40 %, 
 3.43 -> 3.16 %; with 3 x 3, medium 0.828 -> 0.837 % and the interior's medium 1.35 -> 1.40 %)."""
 import numpy as np
 
-from .grid import PointGrid
 from .mesh import patch_sizes
 
 COS_SMOOTH = np.cos(np.radians(30.0))
@@ -99,44 +98,47 @@ class CornerValues:
 
 
 class _Edges:
-    """Element edges (k: from corner k to the next), with points along each at most a typical edge
-    apart in a grid, so that the edges through a point are found among its neighbours."""
+    """Element edges (k: from corner k to the next), grouped by the line they lie on within their
+    surface (mesh, side, material, plane), each with the side of the line its element lies on and
+    the interval of the line it covers."""
 
     def __init__(self, d, ce, ck, ncorner):
-        self.d = d
         nc = ncorner[ce]
-        self.a = d.e_verts[ce, ck]
-        self.b = d.e_verts[ce, np.where(ck + 1 < nc, ck + 1, 0)]
-        self.elem = ce
-        self.index = {(int(e), int(k)): i for i, (e, k) in enumerate(zip(ce, ck))}
-        self.length = np.linalg.norm(self.b - self.a, axis=1)
-        self.step = max(float(np.median(self.length)), 1e-12)
-        n = np.ceil(self.length / self.step).astype(int) + 1
-        owner = np.repeat(np.arange(len(ce)), n)
-        t = (np.arange(len(owner)) - np.repeat(np.cumsum(n) - n, n)) / np.repeat(n - 1, n)
-        pts = self.a[owner] + t[:, None] * (self.b - self.a)[owner]
-        self.owner = owner
-        self.grid = PointGrid(pts, self.step)
+        a = d.e_verts[ce, ck]
+        b = d.e_verts[ce, np.where(ck + 1 < nc, ck + 1, 0)]
+        self.index = np.full((len(d.e_area), 4), -1)
+        self.index[ce, ck] = np.arange(len(ce))
+        t = b - a
+        t /= np.maximum(np.linalg.norm(t, axis=1, keepdims=True), 1e-300)
+        flip = (t[:, 0] < -1e-12) | ((np.abs(t[:, 0]) <= 1e-12) & ((t[:, 1] < -1e-12) | ((np.abs(t[:, 1]) <= 1e-12) & (t[:, 2] < 0))))
+        t[flip] *= -1                                     # one direction per line
+        n = d.e_normal[ce]
+        offset = a - np.einsum("ij,ij->i", a, t)[:, None] * t    # the line's point nearest the origin
+        keys = np.column_stack([d.e_mesh[ce], d.e_side[ce], d.e_material[ce], np.round(n * 1e6),
+                                np.round(t * 1e9), np.round(offset * 1e9)])
+        _, line = np.unique(keys, axis=0, return_inverse=True)
+        side = np.einsum("ij,ij->i", d.e_centroid[ce] - a, np.cross(n, t)) > 0
+        s0, s1 = np.einsum("ij,ij->i", a, t), np.einsum("ij,ij->i", b, t)
+        self.lo, self.hi = np.minimum(s0, s1), np.maximum(s0, s1)
+        self.mid = (s0 + s1) / 2
+        self.key = line.reshape(-1) * 2 + side
+        # one sorted array: line and side first, then where the edge starts along the line (the
+        # normalised scene lies within [-1, 1], so lo + 4 stays inside (0, 8))
+        at = self.key * 8.0 + (self.lo + 4.0)
+        self.order = np.argsort(at, kind="stable")
+        self.sorted_at = at[self.order]
+        self.tol = 1e-7
 
     def open(self, elems, ks):
-        """True where edge ks of element elems has no edge of another element of its surface
-        (same mesh, side and material, normal within 30 degrees) through its midpoint."""
-        d = self.d
-        out = np.ones(len(elems), bool)
-        for i, (e, k) in enumerate(zip(elems, ks)):
-            j = self.index[(int(e), int(k))]
-            mid = (self.a[j] + self.b[j]) / 2
-            near = np.unique(self.owner[self.grid.within(mid, self.step)])
-            other = self.elem[near]
-            near = near[(other != e) & (d.e_mesh[other] == d.e_mesh[e]) & (d.e_side[other] == d.e_side[e])
-                        & (d.e_material[other] == d.e_material[e]) & (d.e_normal[other] @ d.e_normal[e] > COS_SMOOTH)]
-            if not near.size:
-                continue
-            ab = self.b[near] - self.a[near]
-            t = np.clip(np.einsum("ij,ij->i", mid - self.a[near], ab) / np.maximum(np.einsum("ij,ij->i", ab, ab), 1e-300), 0, 1)
-            gap = np.linalg.norm(mid - (self.a[near] + t[:, None] * ab), axis=1)
-            out[i] = not np.any(gap <= 1e-6 * max(self.length[j], 1e-12))
-        return out
+        """True where edge ks of element elems has no edge on the other side of its line, within its
+        surface, through its midpoint: the last edge there starting at or before the midpoint (edges
+        on one side of a line do not overlap) must end before it."""
+        j = self.index[elems, ks]
+        want = self.key[j] ^ 1
+        pos = np.searchsorted(self.sorted_at, want * 8.0 + (self.mid[j] + 4.0) + self.tol, side="right") - 1
+        q = self.order[np.maximum(pos, 0)]
+        covered = (pos >= 0) & (self.key[q] == want) & (self.hi[q] >= self.mid[j] - self.tol)
+        return ~covered
 
 
 def _extrapolated(values, mean, ce, ncorner, on_line):
