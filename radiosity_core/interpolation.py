@@ -60,11 +60,11 @@ class CornerValues:
             self._partners.append((pc, np.where(compat, area[ce[pc]], 0.0)))
 
     def _on_border(self, d, ce, ck, ncorner, asked):
-        """Which of the element corners `asked` lie on the border of their surface. Candidates: the angles of the elements
-        meeting there (the corner's partners) do not close around it. A candidate is on the border
-        when one of its element's two edges there is: no other element of the surface has an edge
-        through that edge's midpoint. (A corner where finer elements meet a coarser one, along a cut
-        or a refined patch, is no border: the coarse edge runs on through it.)"""
+        """Which of the element corners `asked` lie on the border of their surface. Candidates: the
+        angles of the elements meeting there (the corner's partners) do not close around it. A
+        candidate is on the border when one of its element's two edges there is: no other element
+        of the surface has an edge through that edge's midpoint. (A corner where finer elements meet
+        a coarser one, along a cut or a refined patch, is no border: the coarse edge runs on.)"""
         nc = ncorner[ce]
         v = d.e_verts[ce, ck]
         nxt = np.where(ck + 1 < nc, ck + 1, 0)
@@ -110,7 +110,8 @@ class _Edges:
         self.index[ce, ck] = np.arange(len(ce))
         t = b - a
         t /= np.maximum(np.linalg.norm(t, axis=1, keepdims=True), 1e-300)
-        flip = (t[:, 0] < -1e-12) | ((np.abs(t[:, 0]) <= 1e-12) & ((t[:, 1] < -1e-12) | ((np.abs(t[:, 1]) <= 1e-12) & (t[:, 2] < 0))))
+        x0, y0 = np.abs(t[:, 0]) <= 1e-12, np.abs(t[:, 1]) <= 1e-12
+        flip = (t[:, 0] < -1e-12) | (x0 & ((t[:, 1] < -1e-12) | (y0 & (t[:, 2] < 0))))
         t[flip] *= -1                                     # one direction per line
         n = d.e_normal[ce]
         offset = a - np.einsum("ij,ij->i", a, t)[:, None] * t    # the line's point nearest the origin
