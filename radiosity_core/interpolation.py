@@ -78,7 +78,7 @@ class CornerValues:
         out = asked & (total < 2 * np.pi - 1e-3)
         if not out.any():
             return out
-        edges = _Edges(d, ce, ck, ncorner)
+        edges = _Edges(d, ce, ck, nxt)
         cand = np.flatnonzero(out)
         # the edge leaving the corner is its element's edge k; the one arriving, edge k-1
         out[cand] = edges.open(ce[cand], ck[cand]) | edges.open(ce[cand], prv[cand])
@@ -98,14 +98,13 @@ class CornerValues:
 
 
 class _Edges:
-    """Element edges (k: from corner k to the next), grouped by the line they lie on within their
+    """Element edges (k: from corner k to corner nxt), grouped by the line they lie on within their
     surface (mesh, side, material, plane), each with the side of the line its element lies on and
     the interval of the line it covers."""
 
-    def __init__(self, d, ce, ck, ncorner):
-        nc = ncorner[ce]
+    def __init__(self, d, ce, ck, nxt):
         a = d.e_verts[ce, ck]
-        b = d.e_verts[ce, np.where(ck + 1 < nc, ck + 1, 0)]
+        b = d.e_verts[ce, nxt]
         self.index = np.full((len(d.e_area), 4), -1)
         self.index[ce, ck] = np.arange(len(ce))
         t = b - a
@@ -142,18 +141,19 @@ class _Edges:
         return ~covered
 
 
-def _extrapolated(values, mean, ce, ncorner, on_line):
-    """Per element corner: the element's value, or at its corners on a contact line the value v
-    that makes the mean of its corner values its own value, its other corners keeping their shared
-    means: (n x value - sum over inner corners) / (corners on the line), at least 0."""
+def _extrapolated(values, mean, ce, ncorner, bends):
+    """Per element corner: the element's value, or at its corners where the light bends (on a
+    contact line or a surface's border) the value v that makes the mean of its corner values its
+    own value, its other corners keeping their shared means: (n x value - sum over inner corners) /
+    (corners where it bends), at least 0."""
     E = len(values)
     inner = np.zeros(values.shape)
-    np.add.at(inner, ce[~on_line], mean[~on_line])
-    n_line = np.bincount(ce[on_line], minlength=E)
+    np.add.at(inner, ce[~bends], mean[~bends])
+    n_line = np.bincount(ce[bends], minlength=E)
     n_inner = ncorner - n_line
     v = (ncorner[:, None] * values - inner) / np.maximum(n_line, 1)[:, None]
     out = values[ce].copy()
-    ok = on_line & (n_inner[ce] > 0)
+    ok = bends & (n_inner[ce] > 0)
     out[ok] = np.maximum(v[ce[ok]], 0.0)
     return out
 
