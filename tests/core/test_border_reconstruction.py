@@ -1,22 +1,13 @@
 """At the border of a surface (a ceiling meeting a wall, the edge of a light's hole) a corner
 continues its element's linear profile instead of taking the element's flat mean, in patches of at
 most interpolation.BORDER_MAX_M elements per side (finer elements are too noisy to carry a slope)."""
-import os
-
 import numpy as np
 import pytest
 
 import radiosity_core as rc
+from cornell_reference import load as cornell_reference, point_nrms
 from radiosity_core import interpolation
 from radiosity_core.scenes import box_inward, cornell_box
-
-REF = os.path.join(os.path.dirname(__file__), "..", "..", "benchmarks", "references", "cornell_reference.npz")
-
-
-def nrms(values, ref):
-    p, g = values.sum(1), ref.sum(1)
-    seen = g > 0
-    return float(np.sqrt(np.mean((p[seen] - g[seen]) ** 2)) / g[seen].mean())
 
 
 def flat_and_extrapolated(r, points, faces, monkeypatch):
@@ -33,11 +24,11 @@ def flat_and_extrapolated(r, points, faces, monkeypatch):
 def test_cornell_box_border_strip_follows_the_converged_answer(monkeypatch):
     """Patch 1/12 with one element per patch, against the converged reference (the 'reference'
     preset) at the 5647 lightmap texel centres: measured 1.26 % flat, 1.06 % extrapolated."""
-    d = np.load(REF)
+    d = cornell_reference()
     scene, _ = cornell_box()
     r = rc.solve(scene, rc.Settings.preset("medium", patch_fraction=1 / 12, elements_per_patch=1))
     flat, ours = flat_and_extrapolated(r, d["points"], d["faces"], monkeypatch)
-    e_flat, e_ours = nrms(flat, d["point"]), nrms(ours, d["point"])
+    e_flat, e_ours = point_nrms(flat, d["point"]), point_nrms(ours, d["point"])
     assert e_ours < 0.9 * e_flat, (e_flat, e_ours)
     assert np.all(np.isfinite(ours)) and ours.min() >= 0
 

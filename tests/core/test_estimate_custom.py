@@ -1,16 +1,14 @@
 """The error model for custom settings (radiosity_core/estimate.py, fitted by benchmarks/fit_estimate.py
 to the accuracy/time study) against the error measured now, on the Cornell box, for two settings that
 are not in the study and so not in the fit: the prediction must be within FACTOR of the measurement."""
-import os
-
 import numpy as np
 import pytest
 
+import cornell_reference
 import radiosity_core as rc
 from radiosity_core import estimate
 from radiosity_core.scenes import cornell_box
 
-REF = os.path.join(os.path.dirname(__file__), "..", "..", "benchmarks", "references", "cornell_reference.npz")
 FACTOR = 1.5        # the fit's own worst row is 1.41x (benchmarks/results/estimate_fit.md)
 
 CUSTOM = {
@@ -21,15 +19,6 @@ CUSTOM = {
 }
 
 
-def point_nrms(result, ref):
-    """The study's metric: RMS(ours - ref) / mean(ref) of the RGB sum over the reference's texel points
-    (points buried under the blocks, 0 in the reference, left out)."""
-    ours = result.radiance_at(ref["points"], ref["faces"]).sum(1)
-    g = ref["point"].sum(1)
-    seen = g > 0
-    return float(np.sqrt(np.mean((ours[seen] - g[seen]) ** 2)) / g[seen].mean())
-
-
 @pytest.mark.parametrize("name", list(CUSTOM))
 def test_estimated_error_of_custom_settings_is_within_factor_of_measured(name):
     settings = rc.Settings(**CUSTOM[name])
@@ -37,7 +26,8 @@ def test_estimated_error_of_custom_settings_is_within_factor_of_measured(name):
     scene, _ = cornell_box()
     predicted = estimate.expected_error(settings, scene)
     result = rc.solve(scene, settings)
-    measured = point_nrms(result, np.load(REF))
+    ref = cornell_reference.load()
+    measured = cornell_reference.point_nrms(result.radiance_at(ref["points"], ref["faces"]), ref["point"])
     print(f"{name}: predicted {predicted:.2%}, measured {measured:.2%}, ratio {predicted / measured:.2f}")
     assert result.stats["estimated_error"] == pytest.approx(predicted)
     assert 1 / FACTOR < predicted / measured < FACTOR

@@ -3,6 +3,7 @@ skylight a low table keeps off the floor), never on a flat field; there it gets 
 reference than a uniform mesh with more elements, and the flux balance holds."""
 import numpy as np
 
+import cornell_reference
 import radiosity_core as rc
 from radiosity_core.scenes import box_inward, cornell_box
 
@@ -127,9 +128,7 @@ def test_cornell_refined_beats_a_uniform_mesh_of_as_many_elements():
     reflected light with exact factors; the hemi-cube's pixel counts they used to inherit from their
     parents left the refined mesh behind the uniform one. Measured: refined 0.63 % with 3,231
     elements (0.75 % before the gather), uniform 0.71 % with 3,125."""
-    import os
-    z = np.load(os.path.join(os.path.dirname(__file__), "..", "..", "benchmarks", "references",
-                             "cornell_reference.npz"))
+    z = cornell_reference.load()
     pts, fids, L_ref = z["points"], z["faces"], z["point"]
     seen = L_ref.max(axis=1) > 0
     s, _ = cornell_box()
