@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import hemicube, lambert, sampling
+from . import hemicube, lambert, near_field, sampling
 from .grid import PointGrid
 
 SHADOW_TURN = 0.2     # turn of the shadow-sample lattice on a patch (radians x lattice side)
@@ -37,6 +37,7 @@ class Row:
     black: float           # fraction absorbed by black back faces (per band with panes)
     rays: int
     scale: float = 1.0     # closure factor applied to exact factors (radiance_at reuses it)
+    near: near_field.NearField | None = None   # near receivers see the patch's own elements
 
     def prepare(self, rho, e_patch, tau=None):
         """Precompute what a shot needs: reflected fractions per receiver and per receiving patch,
@@ -67,7 +68,8 @@ class Row:
         return per_band(self.F.astype(np.float64)) * flux[None, :]
 
     def nbytes(self):
-        return self.ids.nbytes + self.F.nbytes + self.G.nbytes + self.pids.nbytes
+        extra = self.near.nbytes() if self.near is not None else 0
+        return self.ids.nbytes + self.F.nbytes + self.G.nbytes + self.pids.nbytes + extra
 
 
 class FormFactors:
@@ -90,6 +92,9 @@ class FormFactors:
         self.p_origin = np.where(self.p_area[:, None] > 0, num / np.maximum(self.p_area, 1e-300)[:, None], d.p_centroid)
         self.recv_offset = model.eps[:, None] * d.e_normal   # ray origins leave the surface by this
         self.rng_seed = self.s.seed
+        order = np.argsort(d.e_patch, kind="stable")
+        bounds = np.searchsorted(d.e_patch[order], np.arange(P + 1))
+        self.members = [order[bounds[k]:bounds[k + 1]] for k in range(P)]   # each patch's elements
 
     # -- exact receiver-side factors ---------------------------------------------------------------
     def samples(self, j, direct, n=None):
@@ -420,7 +425,10 @@ class FormFactors:
             beyond = self._beyond(j, cast, ids, F, near, self._scaled(j, near, Fij_through) * near_scale)
         else:   # no near receiver is lit (none in front, or an opaque scene): far ones still are
             beyond = self._beyond(j, cast, ids, F)
-        return self._with_beyond(Row(ids.astype(np.int32), F.astype(np.float32), black_frac, rays, far_scale), beyond)
+        row = Row(ids.astype(np.int32), F.astype(np.float32), black_frac, rays, far_scale)
+        if self.s.near_elements:
+            row.near = near_field.resolve(self, j, row.ids, row.F, near)
+        return self._with_beyond(row, beyond)
 
     @staticmethod
     def _far_scale(ids_hc, F_hc, near, F_near, target):

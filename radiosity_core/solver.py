@@ -17,6 +17,7 @@ from . import estimate, lights
 from .formfactors import FormFactors, per_band
 from .analysis import analyze_model
 from .model import Model
+from .near_field import SweepCorrection
 from .refine import refine
 from .result import Result
 from .settings import Settings
@@ -134,8 +135,9 @@ class Solver:
             self.evicted = True
         return row
 
-    def _shoot(self, j, flux, direct=False, all_exact=False, coarse=False):
-        """Send `flux` (3,) from patch j along its form-factor row."""
+    def _shoot(self, j, flux, direct=False, all_exact=False, coarse=False, phi=None):
+        """Send `flux` (3,) from patch j along its form-factor row; phi (k, bands): how it is split
+        among the patch's elements, for a row whose near receivers see them (near_field.py)."""
         row = self._row(j, all_exact, coarse)
         inc = row.incident(flux)
         refl = inc * self.rho[row.ids]
@@ -150,8 +152,28 @@ class Solver:
             self.shot_indirect[j] += flux
         self.absorbed += flux * (row.absorb + row.black)
         self.escaped += flux * row.escaped
+        if phi is not None and row.near is not None:
+            near, far = row.near.correction(phi)
+            self._correct(row.near.ids, near)
+            self._correct(row.near.far_ids, far)
         self.shots += 1
         return row
+
+    def _correct(self, ids, delta):
+        """Receivers `ids` (unique, opaque) get delta (n, bands) more incident flux. It sums to zero
+        over a row up to rounding, and no element's incident flux may go below zero: what that
+        changes is booked as escaped, so the balance stays exact."""
+        delta = np.maximum(delta, -self.received[ids])
+        refl = delta * self.rho[ids]
+        self.received[ids] += delta
+        self.total[ids] += refl
+        self.unsent[ids] += refl
+        self.absorbed += (delta - refl).sum(axis=0)
+        self.escaped -= delta.sum(axis=0)
+        pid = self.model.disc.e_patch[ids]
+        P = len(self.p_unsent)
+        for c in range(self.bands):
+            self.p_unsent[:, c] += np.bincount(pid, weights=refl[:, c], minlength=P)
 
     def unsent_flux(self):
         """Flux not yet shot, per band: reflected flux waiting in elements, plus the emission of
@@ -220,6 +242,7 @@ class Solver:
         d = self.model.disc
         flux = self.p_unsent[j].copy()
         members = self._members[j]
+        phi = self.unsent[members[self.area[members] > 0]].copy()   # as near_field.resolve's src
         self.unsent[members] = 0.0
         self.p_unsent[j] = 0.0
         # importance: a patch whose first shot carries under 2% of the strongest first shot
@@ -227,7 +250,7 @@ class Solver:
         power = float(flux.sum())
         self._max_first = max(self._max_first, power) if j not in self.cache else self._max_first
         coarse = j not in self.cache and power < self.settings.coarse_below * self._max_first
-        self._shoot(j, flux, coarse=coarse)
+        self._shoot(j, flux, coarse=coarse, phi=phi)
 
     # -- sweeps: every patch shoots at once once all rows are cached -------------------------------
     def _ready_to_sweep(self):
@@ -256,6 +279,7 @@ class Solver:
             self._sweep_loss[j] = r.absorb + r.black
             self._sweep_esc[j] = r.escaped
             self._sweep_has[j] = True
+        self._sweep_near = SweepCorrection(rows, P)
         self._sweeps = []
 
     def _sweep(self):
@@ -266,13 +290,18 @@ class Solver:
             for j in missing:
                 self._row(int(j))
             self._build_sweeps()
-        E, nb = len(self.unsent), self.bands
+        E, nb, P = len(self.unsent), self.bands, len(self.p_unsent)
         phi = self.p_unsent.copy()
         self.shot_indirect += phi
         shooting = int((phi.sum(axis=1) > 0).sum())
         F = self._sweep_F
         inc = np.stack([np.bincount(self._sweep_ids, weights=(F if F.ndim == 1 else F[:, c]) * phi[self._sweep_owner, c],
                                     minlength=E) for c in range(nb)], 1)
+        if not self._sweep_near.empty:   # as _correct, for all rows at once
+            delta = np.maximum(self._sweep_near.delta(self.unsent, phi), -(self.received + inc))
+            self.absorbed += (delta * (1 - self.rho)).sum(axis=0)
+            self.escaped -= delta.sum(axis=0)
+            inc = inc + delta
         self.received += inc
         new = inc * self.rho
         a0, x0 = self.absorbed.copy(), self.escaped.copy()
@@ -325,10 +354,7 @@ class Solver:
 
     def index_members(self):
         """The elements of each patch (after discretising or refining)."""
-        d = self.model.disc
-        order = np.argsort(d.e_patch, kind="stable")
-        bounds = np.searchsorted(d.e_patch[order], np.arange(len(d.p_area) + 1))
-        self._members = [order[bounds[k]:bounds[k + 1]] for k in range(len(d.p_area))]
+        self._members = self.ff.members
 
     def step(self, seconds=0.03):
         """Advance for about `seconds`; True once the solve has finished."""

@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 import radiosity_core as rc
-from conftest import PRESETS, add_quads, box_quads, dark_side_leak, element_size, grid_points, params, rect, solve
+from conftest import PRESETS, add_quads, balance_error, box_quads, dark_side_leak, element_size, grid_points, params, rect, solve
 
 UNDER_BOUND = 0.01
 HALO_BOUND = 0.05
@@ -96,6 +96,36 @@ def test_no_halo_at_contact_line(preset, profile, record):
     record(f"halo: |profile / high profile - 1| within one element ({profile})", HALO_BOUND, dev, r,
            profile=np.round(L, 4).tolist())
     assert dev < HALO_BOUND, f"{profile}: {np.round(L, 4)} vs {HIGH_PROFILES[profile]}"
+
+
+# the shelf's underside 1 cm from the wall, over the wall's surroundings, at 'high' (measured like
+# HIGH_PROFILES, near_elements off); at 'draft' 0.617 off, 0.575 on (2026-12-18)
+UNDERSIDE_HIGH = 0.519
+
+
+def shelf_underside(scene):
+    """The face of the shelf (the scene's third mesh) that faces down at z = 1.2."""
+    mesh = scene.meshes[2]
+    for k, poly in enumerate(mesh.polygons):
+        v = mesh.vertices[poly]
+        if np.allclose(v[:, 2], 1.2) and np.cross(v[1] - v[0], v[2] - v[0])[2] < 0:
+            return mesh.first_face + k
+    raise AssertionError("no shelf underside")
+
+
+def test_the_shelf_underside_sees_the_wall_s_dark_top():
+    """At 'draft' the wall patch below the shelf is 0.8 m wide and its lower part is lit: shooting its
+    mean made the underside next to the wall 19 % too bright; its own elements bring that to 11 %."""
+    out = {}
+    for on in (False, True):
+        s, room = contact_scene()
+        shelf_face = shelf_underside(s)
+        r = rc.solve(s, rc.Settings.preset("draft", near_elements=on))
+        _, wall_sur = surroundings(r, room)
+        out[on] = float(r.radiance_at(grid_points(0.01, 2.0, 1.2), shelf_face)[0, 0] / wall_sur)
+        assert balance_error(r) < 1e-12
+    off_err, on_err = abs(out[False] - UNDERSIDE_HIGH), abs(out[True] - UNDERSIDE_HIGH)
+    assert on_err < 0.7 * off_err, out
 
 
 # a two-sided wall through floor, ceiling and side walls of a 4 x 2 x 2.5 room

@@ -1,0 +1,131 @@
+"""Element-resolved near field: receivers near a shooting patch see its elements, each with its own
+unsent flux, instead of the patch's mean spread over it.
+
+Patches shoot and elements receive (Cohen et al. 1986), so a patch's light leaves it uniformly. Far
+away that is what one sees; close by it is not: a shelf's underside beside a wall sees the wall's top,
+darkened by the shelf's shadow, not the mean of a wall patch whose lower part is lit (the underside
+read 19 % bright at the wall at 'draft', 11 % with this). For the receivers a row already gives exact
+factors (those within `near_field` patch sizes), each factor is split over the patch's elements in
+proportion to the receiver's view of each (the point-to-point kernel, or Lambert's exact factor for an
+element within two of its sizes), with the patch's visibility. When the elements send phi_e:
+
+    near receiver i gets  sum_e N_ie phi_e          (not F_i sum_e phi_e)
+    the rest of the row   F_i (Phi - delta / far_sum),  delta = sum_e (s_e - s) phi_e
+
+where s_e = sum_i N_ie is element e's near share and s the patch's. Each element's light still lands
+on the row's hit fraction (closure is kept shot by shot), and for a patch of uniform radiosity the
+row is unchanged. Receivers that pass light on (window panes) are left out: the row's delivery
+through them is fixed.
+
+Off by default (Settings.near_elements): the converged references shoot patch means themselves, so
+they must be rebuilt with it first (see the README). Refinement's gather still assumes uniform patches."""
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import lambert
+
+LAMBERT_WITHIN = 2.0   # element sizes: nearer than this the point-to-point kernel is not good enough
+
+
+@dataclass
+class NearField:
+    ids: np.ndarray        # (n,) near receivers
+    F: np.ndarray          # (n,) their factors in the row (fraction of the patch's flux)
+    src: np.ndarray        # (k,) the shooting patch's elements (ascending ids, as Solver._members)
+    N: np.ndarray          # (n, k) fraction of element e's flux that receiver i gets
+    sdev: np.ndarray       # (k,) s_e - s
+    far_ids: np.ndarray    # (m,) the row's other receivers
+    far_w: np.ndarray      # (m,) their share of the row's other part
+
+    def nbytes(self):
+        return sum(a.nbytes for a in (self.ids, self.F, self.src, self.N, self.sdev, self.far_ids, self.far_w))
+
+    def correction(self, phi):
+        """What the receivers get beyond the uniform shot when the elements send phi (k, bands):
+        (near delta (n, bands), far delta (m, bands)); the two sum to zero."""
+        Phi = phi.sum(axis=0)
+        near = self.N.astype(np.float64) @ phi - self.F[:, None] * Phi[None, :]
+        far = -self.far_w[:, None] * (self.sdev @ phi)[None, :]
+        return near, far
+
+
+def resolve(ff, j, ids, F, near):
+    """NearField for patch j's row (ids, F: its opaque factors (n,)) and its exact receivers `near`,
+    or None (a patch of one element, nothing near, or nothing else in the row to balance against)."""
+    d, m = ff.d, ff.m
+    src = ff.members[j]
+    src = src[ff.area[src] > 0]
+    if len(src) < 2:
+        return None
+    passing = np.any(m.tau[ids] > 0, axis=1) if np.any(m.tau > 0) else np.zeros(len(ids), bool)
+    is_near = np.isin(ids, near) & ~passing
+    is_far = ~is_near & ~passing & (F > 0)
+    if not is_near.any() or not is_far.any():
+        return None
+    rid, Fn = ids[is_near], F[is_near].astype(np.float64)
+    far_ids, Ff = ids[is_far], F[is_far].astype(np.float64)
+    pts, nrm = m.rep[rid], d.e_normal[rid]
+    r = d.e_centroid[src][None, :, :] - pts[:, None, :]
+    r2 = np.maximum(np.einsum("nkc,nkc->nk", r, r), 1e-300)
+    cos_r = np.maximum(np.einsum("nkc,nc->nk", r, nrm), 0.0)
+    cos_e = np.maximum(-np.einsum("nkc,kc->nk", r, d.e_normal[src]), 0.0)
+    view = cos_r * cos_e / r2 ** 2 * (d.e_area[src] / np.pi)[None, :]
+    ni, ke = np.nonzero(r2 < (LAMBERT_WITHIN * d.e_size[src][None, :]) ** 2)
+    if ni.size:
+        view[ni, ke] = lambert.point_polygon(pts[ni], nrm[ni], d.e_verts[src][ke])
+    tot = view.sum(axis=1)
+    share = np.where(tot[:, None] > 0, view / np.maximum(tot, 1e-300)[:, None],
+                     (d.e_area[src] / d.e_area[src].sum())[None, :])
+    # element e's flux is spread over its whole polygon; the patch's over its free area
+    N = Fn[:, None] * share * (ff.p_area[j] / d.e_area[src])[None, :]
+    s, far_sum = Fn.sum(), Ff.sum()
+    # an element cannot send more to the near receivers than the row lands in all; where the kernel
+    # says one would (a big receiver right beside it), blend toward the patch's even split, which
+    # keeps a uniform patch's shot unchanged
+    even = Fn[:, None] * (ff.p_area[j] / d.e_area[src].sum())
+    s_e, s_even = N.sum(axis=0), even.sum()
+    over = s_e > s + far_sum
+    if over.any():
+        t = float(np.max((s_e[over] - (s + far_sum)) / np.maximum(s_e[over] - s_even, 1e-300)))
+        N = (1 - min(t, 1.0)) * N + min(t, 1.0) * even
+    N = N.astype(np.float32)
+    return NearField(rid.astype(np.int32), Fn, src, N, N.astype(np.float64).sum(axis=0) - s,
+                     far_ids.astype(np.int32), Ff / far_sum)
+
+
+class SweepCorrection:
+    """The near-field corrections of all cached rows at once, for group shooting (Solver._sweep)."""
+
+    def __init__(self, rows, P):
+        res = [(j, r.near) for j, r in rows if r.near is not None]
+        self.P = P
+        self.empty = not res
+        if self.empty:
+            return
+        cat = lambda f, dt: np.concatenate([f(j, q) for j, q in res]).astype(dt)
+        # the element-to-element part is the big one: stored as compactly as the rows are
+        self.n_recv = cat(lambda j, q: np.repeat(q.ids, len(q.src)), np.int32)
+        self.n_src = cat(lambda j, q: np.tile(q.src, len(q.ids)), np.int32)
+        self.n_val = cat(lambda j, q: q.N.ravel(), np.float32)
+        self.u_recv = cat(lambda j, q: q.ids, np.int64)
+        self.u_owner = cat(lambda j, q: np.full(len(q.ids), j), np.int64)
+        self.u_val = cat(lambda j, q: q.F, np.float64)
+        self.d_src = cat(lambda j, q: q.src, np.int64)
+        self.d_owner = cat(lambda j, q: np.full(len(q.src), j), np.int64)
+        self.d_val = cat(lambda j, q: q.sdev, np.float64)
+        self.f_recv = cat(lambda j, q: q.far_ids, np.int64)
+        self.f_owner = cat(lambda j, q: np.full(len(q.far_ids), j), np.int64)
+        self.f_val = cat(lambda j, q: q.far_w, np.float64)
+
+    def delta(self, unsent, phi):
+        """(E, bands) to add to a sweep's incident flux when the elements send unsent (E, bands)
+        and the patches phi (P, bands), their sums."""
+        E, nb = unsent.shape
+        out = np.zeros((E, nb))
+        for c in range(nb):
+            spread = np.bincount(self.d_owner, weights=self.d_val * unsent[self.d_src, c], minlength=self.P)
+            out[:, c] = np.bincount(self.n_recv, weights=self.n_val * unsent[self.n_src, c], minlength=E) \
+                - np.bincount(self.u_recv, weights=self.u_val * phi[self.u_owner, c], minlength=E) \
+                - np.bincount(self.f_recv, weights=self.f_val * spread[self.f_owner], minlength=E)
+        return out

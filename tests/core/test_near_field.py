@@ -1,0 +1,68 @@
+"""Element-resolved near field (Settings.near_elements, radiosity_core/near_field.py): receivers near
+a shooting patch see its elements, each with its own unsent flux, instead of the patch's mean.
+
+Measured (2026-12-18): Cornell box point nRMS against the converged reference, off -> on: draft
+2.40 -> 2.10 %, medium 0.828 -> 0.638 % (5.9 -> 9.5 s on a shared machine), high 0.368 -> 0.367 %
+(the reference itself shoots uniformly from 1/16 patches). The catalog's shelf: hard_cases/test_02_contact.py."""
+import numpy as np
+import radiosity_core as rc
+from radiosity_core.scenes import cornell_box
+from radiosity_core.solver import Solver
+
+import cornell_reference
+
+def balance(st):
+    e, a, x, u = (np.asarray(st[k], float) for k in ("emitted", "absorbed", "escaped", "unsent"))
+    return np.max(np.abs(e - a - x - u) / e)
+
+
+def resolved_rows(settings):
+    s, _ = cornell_box()
+    sv = Solver(s, settings)
+    rows = [(j, sv.ff.row(j)) for j in range(len(sv.model.disc.p_area))]
+    return sv, [(j, r) for j, r in rows if r.near is not None]
+
+
+def test_a_uniform_patch_shoots_as_before_and_every_shot_keeps_closure():
+    sv, rows = resolved_rows(rc.Settings.preset("draft", near_elements=True))
+    full = [(j, r) for j, r in rows if np.all(sv.ff.area[r.near.src] == sv.model.disc.e_area[r.near.src])]
+    assert len(full) > 20
+    rng = np.random.default_rng(1)
+    for j, r in full:   # patches with nothing buried: their radiosity can be uniform
+        q = r.near
+        uniform = sv.ff.area[q.src][:, None] / sv.ff.p_area[j] * np.array([[1.0, 2.0, 3.0]])
+        near, far = q.correction(uniform)
+        assert np.abs(near).max() < 1e-5 * q.F.max() and np.abs(far).max() < 1e-5 * q.F.max()
+        # any split among the elements: what the near receivers gain the others lose
+        some = rng.random((len(q.src), 1)) < 0.5
+        some[rng.integers(len(q.src))] = True
+        phi = rng.random((len(q.src), 3)) * some
+        near, far = q.correction(phi)
+        assert abs(near.sum() + far.sum()) < 1e-6 * phi.sum()
+        # and no receiver is sent less than nothing
+        base = np.zeros(len(sv.ff.area))
+        base[r.ids] = r.F
+        assert np.all(base[q.ids][:, None] * phi.sum(0) + near >= -1e-7 * phi.sum())
+        assert np.all(base[q.far_ids][:, None] * phi.sum(0) + far >= -1e-7 * phi.sum())
+
+
+def test_off_by_default_and_no_row_resolves_then():
+    _, rows = resolved_rows(rc.Settings.preset("draft"))
+    assert rows == []
+
+
+def test_cornell_medium_point_error_falls_and_sweeps_carry_it():
+    z = cornell_reference.load()
+    s, _ = cornell_box()
+    err = {}
+    for on in (False, True):
+        sv = Solver(s, rc.Settings.preset("medium", near_elements=on))
+        while not sv.step(1.0):
+            pass
+        r = sv.result()
+        assert balance(r.stats) < 1e-12
+        assert np.all(r.element_radiance >= 0)
+        err[on] = cornell_reference.point_nrms(r.radiance_at(z["points"], z["faces"]), z["point"])
+        if on:   # the later bounces went out in sweeps, which resolve the near field too
+            assert sv._sweeps and not sv._sweep_near.empty
+    assert err[True] < 0.85 * err[False], err
