@@ -17,8 +17,8 @@ on the row's hit fraction (closure is kept shot by shot), and for a patch of uni
 row is unchanged. Receivers that pass light on (window panes) are left out: the row's delivery
 through them is fixed.
 
-Off by default (Settings.near_elements): the converged references shoot patch means themselves, so
-they must be rebuilt with it first (see the README). Refinement's gather still assumes uniform patches."""
+Settings.near_elements (on by default) switches it. Refinement gathers its children's reflected light
+from what each element shot (Solver.shot_elements), so it keeps the same near field."""
 from dataclasses import dataclass
 
 import numpy as np
@@ -50,6 +50,24 @@ class NearField:
         return near, far
 
 
+def element_shares(ff, src, pts, nrm):
+    """(n, k): each element's share of the view that receivers (points, normals) have of the patch
+    made of elements src: the point-to-point kernel, or Lambert's exact factor where the element is
+    within LAMBERT_WITHIN of its sizes (visibility is the whole patch's)."""
+    d = ff.d
+    r = d.e_centroid[src][None, :, :] - pts[:, None, :]
+    r2 = np.maximum(np.einsum("nkc,nkc->nk", r, r), 1e-300)
+    cos_r = np.maximum(np.einsum("nkc,nc->nk", r, nrm), 0.0)
+    cos_e = np.maximum(-np.einsum("nkc,kc->nk", r, d.e_normal[src]), 0.0)
+    view = cos_r * cos_e / r2 ** 2 * (d.e_area[src] / np.pi)[None, :]
+    ni, ke = np.nonzero(r2 < (LAMBERT_WITHIN * d.e_size[src][None, :]) ** 2)
+    if ni.size:
+        view[ni, ke] = lambert.point_polygon(pts[ni], nrm[ni], d.e_verts[src][ke])
+    tot = view.sum(axis=1)
+    return np.where(tot[:, None] > 0, view / np.maximum(tot, 1e-300)[:, None],
+                    (d.e_area[src] / d.e_area[src].sum())[None, :])
+
+
 def resolve(ff, j, ids, F, near):
     """NearField for patch j's row (ids, F: its opaque factors (n,)) and its exact receivers `near`,
     or None (a patch of one element, nothing near, or nothing else in the row to balance against)."""
@@ -65,18 +83,7 @@ def resolve(ff, j, ids, F, near):
         return None
     rid, Fn = ids[is_near], F[is_near].astype(np.float64)
     far_ids, Ff = ids[is_far], F[is_far].astype(np.float64)
-    pts, nrm = m.rep[rid], d.e_normal[rid]
-    r = d.e_centroid[src][None, :, :] - pts[:, None, :]
-    r2 = np.maximum(np.einsum("nkc,nkc->nk", r, r), 1e-300)
-    cos_r = np.maximum(np.einsum("nkc,nc->nk", r, nrm), 0.0)
-    cos_e = np.maximum(-np.einsum("nkc,kc->nk", r, d.e_normal[src]), 0.0)
-    view = cos_r * cos_e / r2 ** 2 * (d.e_area[src] / np.pi)[None, :]
-    ni, ke = np.nonzero(r2 < (LAMBERT_WITHIN * d.e_size[src][None, :]) ** 2)
-    if ni.size:
-        view[ni, ke] = lambert.point_polygon(pts[ni], nrm[ni], d.e_verts[src][ke])
-    tot = view.sum(axis=1)
-    share = np.where(tot[:, None] > 0, view / np.maximum(tot, 1e-300)[:, None],
-                     (d.e_area[src] / d.e_area[src].sum())[None, :])
+    share = element_shares(ff, src, m.rep[rid], d.e_normal[rid])
     # element e's flux is spread over its whole polygon; the patch's over its free area
     N = Fn[:, None] * share * (ff.p_area[j] / d.e_area[src])[None, :]
     s, far_sum = Fn.sum(), Ff.sum()

@@ -22,7 +22,7 @@ the children of a refined element:
     their parent's share is booked as absorbed (its further bounces, second order, are not shot)."""
 import numpy as np
 
-from . import lights
+from . import lights, near_field
 from .formfactors import FormFactors, per_band
 from .interpolation import CornerValues, locate
 from .mesh import patch_sizes
@@ -93,6 +93,8 @@ def _refine_once(solver, scene, backend):
     emit0 = np.pi * m0.emit[:, :nb] * solver.area[:, None]
     tail0 = np.maximum(solver.total - emit0 - solver.rho * solver.received, 0.0)
     w_dir, w_ind = by_area.copy(), by_area.copy()
+    if solver.shot_elements is not None:
+        solver.shot_elements = _redistribute(solver.shot_elements, parent, by_area, area1)
     if kids.size:
         w_dir[kids] = _emitter_weights(solver, m1, ff1, kids) * area1[kids, None]
         # the children's reflected light gathered anew with exact factors: the parent's share came
@@ -197,14 +199,23 @@ def _gathered_irradiance(solver, m1, ff1, kids):
     (Lambert, shadow rays): what the children receive, free of the hemi-cube's pixel counts."""
     d1 = m1.disc
     nb = solver.bands
-    S = solver.shot_indirect
+    S, shot = solver.shot_indirect, solver.shot_elements
     out = np.zeros((kids.size, nb))
     kid_pts = m1.rep[kids]
+    near_r = solver.settings.near_field * d1.p_size
     for j in np.flatnonzero(S.sum(axis=1) > 0):
         rel = kid_pts - d1.p_centroid[j]
         idx = np.flatnonzero((rel @ d1.p_normal[j] > 1e-9) & (d1.e_patch[kids] != j))
         if not idx.size:
             continue
         F, _ = ff1.exact(j, kids[idx])
-        out[idx] += per_band(F)[:, :nb] * S[j][None, :] / max(ff1.p_area[j], 1e-300)
+        seen = np.repeat(S[j][None, :] / max(ff1.p_area[j], 1e-300), idx.size, axis=0)
+        if shot is not None:
+            # near the patch, what each of its elements shot (as its rows' near field sent it)
+            close = np.linalg.norm(kid_pts[idx] - ff1.p_origin[j], axis=1) < near_r[j]
+            src = ff1.members[j][ff1.area[ff1.members[j]] > 0]
+            if close.any() and len(src) > 1:
+                share = near_field.element_shares(ff1, src, kid_pts[idx][close], d1.e_normal[kids[idx][close]])
+                seen[close] = share @ (shot[src] / d1.e_area[src][:, None])
+        out[idx] += per_band(F)[:, :nb] * seen
     return out

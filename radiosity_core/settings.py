@@ -28,8 +28,9 @@ class Settings:
     time_budget: float | None = None     # seconds; None = no budget (deterministic)
     seed: int = 1
     near_field: float = 3.0              # receivers nearer than this many patch sizes get exact factors
-    near_elements: bool = False          # near receivers see the shooting patch's elements, each with
-                                         # its own flux, not the patch's mean (near_field.py)
+    near_elements: bool = True           # near receivers see the shooting patch's elements, each with
+                                         # its own flux, not the patch's mean (near_field.py); False:
+                                         # every patch shoots its mean (the references until 12-18)
     shadow_samples: int = 4              # shadow rays per receiver toward a near source patch
     direct_shadow_samples: int = 64      # shadow rays per receiver toward each emitting patch (penumbrae)
     direct_pair_budget: int = 4_000_000  # receiver x emitter-patch pairs evaluated receiver-side

@@ -58,6 +58,8 @@ class Solver:
         self.received = np.zeros((E, nb))    # incident flux (irradiance x area), all of it
         self.received_direct = np.zeros((E, nb))
         self.shot_indirect = np.zeros((P, nb))   # reflected flux each patch has shot (for refinement)
+        # ... and each element, where near receivers see elements (refinement gathers from them)
+        self.shot_elements = np.zeros((E, nb)) if s.near_elements else None
         self.refined_patches = None
         self.p_unsent = np.zeros((P, nb))
         self.emitted = np.zeros(nb)
@@ -242,7 +244,10 @@ class Solver:
         d = self.model.disc
         flux = self.p_unsent[j].copy()
         members = self._members[j]
-        phi = self.unsent[members[self.area[members] > 0]].copy()   # as near_field.resolve's src
+        alive = members[self.area[members] > 0]                      # as near_field.resolve's src
+        phi = self.unsent[alive].copy()
+        if self.shot_elements is not None:
+            self.shot_elements[alive] += phi
         self.unsent[members] = 0.0
         self.p_unsent[j] = 0.0
         # importance: a patch whose first shot carries under 2% of the strongest first shot
@@ -293,6 +298,8 @@ class Solver:
         E, nb, P = len(self.unsent), self.bands, len(self.p_unsent)
         phi = self.p_unsent.copy()
         self.shot_indirect += phi
+        if self.shot_elements is not None:
+            self.shot_elements += self.unsent
         shooting = int((phi.sum(axis=1) > 0).sum())
         F = self._sweep_F
         inc = np.stack([np.bincount(self._sweep_ids, weights=(F if F.ndim == 1 else F[:, c]) * phi[self._sweep_owner, c],

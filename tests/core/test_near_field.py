@@ -24,7 +24,7 @@ def resolved_rows(settings):
 
 
 def test_a_uniform_patch_shoots_as_before_and_every_shot_keeps_closure():
-    sv, rows = resolved_rows(rc.Settings.preset("draft", near_elements=True))
+    sv, rows = resolved_rows(rc.Settings.preset("draft"))
     full = [(j, r) for j, r in rows if np.all(sv.ff.area[r.near.src] == sv.model.disc.e_area[r.near.src])]
     assert len(full) > 20
     rng = np.random.default_rng(1)
@@ -46,8 +46,9 @@ def test_a_uniform_patch_shoots_as_before_and_every_shot_keeps_closure():
         assert np.all(base[q.far_ids][:, None] * phi.sum(0) + far >= -1e-7 * phi.sum())
 
 
-def test_off_by_default_and_no_row_resolves_then():
-    _, rows = resolved_rows(rc.Settings.preset("draft"))
+def test_on_by_default_and_switched_off_no_row_resolves():
+    assert rc.Settings.preset("draft").near_elements
+    _, rows = resolved_rows(rc.Settings.preset("draft", near_elements=False))
     assert rows == []
 
 

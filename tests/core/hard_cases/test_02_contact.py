@@ -82,9 +82,11 @@ def test_no_light_under_box_or_behind_shelf(preset, record):
     assert under < UNDER_BOUND and behind < UNDER_BOUND
 
 
-HALO_KNOWN = {("draft", "wall_below_shelf"):     # measured at commit eab5f8c + corner extrapolation
-              "wall just below the shelf 10.5 % brighter than the 'high' profile (bound 5 %): the draft "
-              "solution itself is 7 % brighter there (a final gather into it), its coarse elements the rest"}
+HALO_KNOWN = {("draft", "wall_below_shelf"):     # measured 2026-12-18 with near_elements (10.5 % without)
+              "wall just below the shelf 10.0 % brighter than the 'high' profile (bound 5 %): the light falls "
+              "steeply in the last 5 cm before the line (high: 0.508 / 0.526 / 0.549 at 1 / 5 / 10 cm) and "
+              "draft's 0.3 m wall elements continue a straight profile from their centres (0.556 at 1 cm); "
+              "the shelf's underside above it is no longer the cause (test below)"}
 
 
 @pytest.mark.parametrize("preset,profile", params([(p, k) for p in PRESETS for k in HIGH_PROFILES], HALO_KNOWN))

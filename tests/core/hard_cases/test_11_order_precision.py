@@ -155,8 +155,11 @@ def test_answer_changes_only_within_discretisation_error(preset, variant, record
         p = rc.Settings.preset(preset)
         r2 = rc.solve(s, rc.Settings.preset(preset, patch_fraction=p.patch_fraction * 0.8))
         f2, p2 = diff(measure(r2, n, i), m)
+        # each answer lies within its own discretisation error of the converged one, so the two can
+        # differ by the sum (medium with near_elements, 5 cm from the box's shadowed side: 5.9 %
+        # apart, where the larger of the two errors and the regridding change reach 5.3 %)
         (fb, pb), (fv, pv) = diff(m0, converged()), diff(m, converged())
-        disc_face, disc_pts = max(disc_face, f2, fb, fv), max(disc_pts, p2, pb, pv)
+        disc_face, disc_pts = max(disc_face, f2, fb + fv), max(disc_pts, p2, pb + pv)
     record(f"{variant}: face radiance change (bound: discretisation change or error {disc_face:.3g})", disc_face, face, r)
     record(f"{variant}: floor radiance_at change (bound: discretisation change or error {disc_pts:.3g})", disc_pts, pts, r)
     assert face <= disc_face and pts <= disc_pts
