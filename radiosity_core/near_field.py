@@ -26,6 +26,17 @@ import numpy as np
 from . import lambert
 
 LAMBERT_WITHIN = 2.0   # element sizes: nearer than this the point-to-point kernel is not good enough
+MAX_PAIRS = 1 << 19    # receiver x element pairs one patch resolves (bounds a row's memory: a patch of
+                       # 24 x 24 elements keeps its nearest ~900 receivers; the medium preset ~2,000 x 9)
+
+
+def nearest(points, origin, k):
+    """Indices of the receivers (points) a patch of k elements resolves: all, or the nearest
+    MAX_PAIRS // k to its origin."""
+    n_max = max(1, MAX_PAIRS // max(k, 1))
+    if len(points) <= n_max:
+        return np.arange(len(points))
+    return np.sort(np.argsort(np.linalg.norm(points - origin, axis=1), kind="stable")[:n_max])
 
 
 @dataclass
@@ -78,6 +89,10 @@ def resolve(ff, j, ids, F, near):
         return None
     passing = np.any(m.tau[ids] > 0, axis=1) if np.any(m.tau > 0) else np.zeros(len(ids), bool)
     is_near = np.isin(ids, near) & ~passing
+    cand = np.flatnonzero(is_near)
+    keep = cand[nearest(m.rep[ids[cand]], ff.p_origin[j], len(src))]
+    is_near[:] = False
+    is_near[keep] = True
     is_far = ~is_near & ~passing & (F > 0)
     if not is_near.any() or not is_far.any():
         return None

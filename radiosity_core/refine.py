@@ -212,9 +212,10 @@ def _gathered_irradiance(solver, m1, ff1, kids):
         seen = np.repeat(S[j][None, :] / max(ff1.p_area[j], 1e-300), idx.size, axis=0)
         if shot is not None:
             # near the patch, what each of its elements shot (as its rows' near field sent it)
-            close = np.linalg.norm(kid_pts[idx] - ff1.p_origin[j], axis=1) < near_r[j]
             src = ff1.members[j][ff1.area[ff1.members[j]] > 0]
-            if close.any() and len(src) > 1:
+            close = np.flatnonzero(np.linalg.norm(kid_pts[idx] - ff1.p_origin[j], axis=1) < near_r[j])
+            close = close[near_field.nearest(kid_pts[idx][close], ff1.p_origin[j], len(src))]
+            if close.size and len(src) > 1:
                 share = near_field.element_shares(ff1, src, kid_pts[idx][close], d1.e_normal[kids[idx][close]])
                 seen[close] = share @ (shot[src] / d1.e_area[src][:, None])
         out[idx] += per_band(F)[:, :nb] * seen

@@ -1,15 +1,19 @@
 """Element-resolved near field (Settings.near_elements, radiosity_core/near_field.py): receivers near
 a shooting patch see its elements, each with its own unsent flux, instead of the patch's mean.
 
-Measured (2026-12-18): Cornell box point nRMS against the converged reference, off -> on: draft
-2.40 -> 2.10 %, medium 0.828 -> 0.638 % (5.9 -> 9.5 s on a shared machine), high 0.368 -> 0.367 %
-(the reference itself shoots uniformly from 1/16 patches). The catalog's shelf: hard_cases/test_02_contact.py."""
+Measured (2026-12-18): Cornell box point nRMS against the converged reference (remade with it),
+off -> on: draft 2.47 -> 2.15 %, medium 0.914 -> 0.670 % (about 1.5x the time), high 0.438 -> 0.353 %.
+Against the reference made without it: 2.40 -> 2.10, 0.828 -> 0.638, 0.368 -> 0.367 %.
+The catalog's shelf: hard_cases/test_02_contact.py."""
 import numpy as np
+
 import radiosity_core as rc
+from radiosity_core import near_field
 from radiosity_core.scenes import cornell_box
 from radiosity_core.solver import Solver
 
 import cornell_reference
+
 
 def balance(st):
     e, a, x, u = (np.asarray(st[k], float) for k in ("emitted", "absorbed", "escaped", "unsent"))
@@ -67,3 +71,21 @@ def test_cornell_medium_point_error_falls_and_sweeps_carry_it():
         if on:   # the later bounces went out in sweeps, which resolve the near field too
             assert sv._sweeps and not sv._sweep_near.empty
     assert err[True] < 0.85 * err[False], err
+
+
+def test_a_patch_of_many_elements_resolves_only_its_nearest_receivers():
+    """A row's element-to-element part is bounded (near_field.MAX_PAIRS): with 12 x 12 elements per
+    patch a Cornell floor patch has ~7,000 near receivers; 3,640 x 144 elements are kept (2.1 MB)."""
+    s, _ = cornell_box()
+    sv = Solver(s, rc.Settings.preset("draft", elements_per_patch=12))
+    d = sv.model.disc
+    j = int(np.argmax(d.p_area * (d.p_normal[:, 1] > 0.9)))     # a floor patch (y up)
+    q = sv.ff.row(j).near
+    assert q is not None and len(q.src) == 144
+    assert q.N.size <= near_field.MAX_PAIRS and len(q.ids) == near_field.MAX_PAIRS // 144
+    # the ones left to the uniform shot are no nearer than any resolved one
+    origin = sv.ff.p_origin[j]
+    resolved = np.linalg.norm(sv.model.rep[q.ids] - origin, axis=1)
+    left = np.setdiff1d(q.far_ids, q.ids)
+    dist_left = np.linalg.norm(sv.model.rep[left] - origin, axis=1)
+    assert resolved.max() <= dist_left.min()
