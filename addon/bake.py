@@ -40,6 +40,7 @@ def settings_for(props, quality):
         overrides["hemicube_resolution"] = int(props.hemicube_resolution)
         overrides["tolerance"] = float(props.tolerance)
         overrides["method"] = props.method
+        overrides["near_elements"] = bool(props.near_elements)
         overrides["time_budget"] = float(props.time_budget) if props.time_budget > 0 else None
     try:
         return rc.Settings.preset(quality, **overrides)

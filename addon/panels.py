@@ -64,7 +64,8 @@ class RENDER_PT_radiosity_advanced(_PropertiesPanel, bpy.types.Panel):
             return
         layout.operator("radiosity.advanced_from_preset", icon="PRESET")
         col = layout.column()
-        for name in ("element_size", "patch_size", "hemicube_resolution", "tolerance", "method", "time_budget"):
+        for name in ("element_size", "patch_size", "hemicube_resolution", "tolerance", "method", "near_elements",
+                     "time_budget"):
             col.prop(props, name)
 
 

@@ -40,6 +40,7 @@ def fill_advanced_from_preset(props):
     props.tolerance = float(s.tolerance)
     if s.method in {m[0] for m in METHOD_ITEMS}:
         props.method = s.method
+    props.near_elements = bool(s.near_elements)
     props.time_budget = float(s.time_budget or 0.0)
 
 
@@ -76,6 +77,9 @@ class RadiositySceneSettings(bpy.types.PropertyGroup):
     tolerance: FloatProperty(name="Tolerance", default=getattr(_M, "tolerance", 1e-3), min=1e-6, max=0.5, precision=5,
                              description="Stop when the unsent energy falls below this fraction of the emitted")
     method: EnumProperty(name="Method", items=METHOD_ITEMS, default="hemicube")
+    near_elements: BoolProperty(name="Element Near Field", default=getattr(_M, "near_elements", True),
+                                description="Surfaces near a shooting patch see each of its elements, not "
+                                            "the patch's mean (off: faster, coarser near contacts)")
     time_budget: FloatProperty(name="Time Budget", default=0.0, min=0.0, unit="TIME_ABSOLUTE",
                                description="Stop after this many seconds (0 = no limit)")
 
