@@ -26,8 +26,10 @@ import numpy as np
 from . import lambert
 
 LAMBERT_WITHIN = 2.0   # element sizes: nearer than this the point-to-point kernel is not good enough
-MAX_PAIRS = 1 << 19    # receiver x element pairs one patch resolves (bounds a row's memory: a patch of
-                       # 24 x 24 elements keeps its nearest ~900 receivers; the medium preset ~2,000 x 9)
+MAX_PAIRS = 1 << 15    # receiver x element pairs one patch resolves: bounds a row's near part (128 KB,
+                       # and 384 KB in the sweeps' SweepCorrection). The presets use at most ~4,000 per
+                       # row (medium: a few hundred receivers x 9); a patch of 12 x 12 elements keeps
+                       # its nearest 227 receivers
 
 
 def nearest(points, origin, k):

@@ -75,7 +75,7 @@ def test_cornell_medium_point_error_falls_and_sweeps_carry_it():
 
 def test_a_patch_of_many_elements_resolves_only_its_nearest_receivers():
     """A row's element-to-element part is bounded (near_field.MAX_PAIRS): with 12 x 12 elements per
-    patch a Cornell floor patch has ~7,000 near receivers; 3,640 x 144 elements are kept (2.1 MB)."""
+    patch a Cornell floor patch has ~7,000 near receivers; 227 x 144 elements are kept (128 KB)."""
     s, _ = cornell_box()
     sv = Solver(s, rc.Settings.preset("draft", elements_per_patch=12))
     d = sv.model.disc
