@@ -95,6 +95,7 @@ class FormFactors:
         order = np.argsort(d.e_patch, kind="stable")
         bounds = np.searchsorted(d.e_patch[order], np.arange(P + 1))
         self.members = [order[bounds[k]:bounds[k + 1]] for k in range(P)]   # each patch's elements
+        self.senders = [e[self.area[e] > 0] for e in self.members]          # ... that are not buried
 
     # -- exact receiver-side factors ---------------------------------------------------------------
     def samples(self, j, direct, n=None):
@@ -444,7 +445,7 @@ class FormFactors:
         rng = np.random.default_rng([self.rng_seed, *self._key(j), 7])
         n = 3 * s.hemicube_resolution ** 2
         # random points on the patch (free elements, by area), cosine-distributed directions
-        elems = np.flatnonzero((d.e_patch == j) & (self.area > 0))
+        elems = self.senders[j]
         pick = rng.choice(elems, size=n, p=self.area[elems] / self.area[elems].sum())
         o = _random_points(d.e_verts[pick], d.e_nv[pick], rng) + (m.eps[pick, None] * d.e_normal[pick])
         u1, u2 = rng.random(n), rng.random(n)

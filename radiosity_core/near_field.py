@@ -45,7 +45,7 @@ def nearest(points, origin, k):
 class NearField:
     ids: np.ndarray        # (n,) near receivers
     F: np.ndarray          # (n,) their factors in the row (fraction of the patch's flux)
-    src: np.ndarray        # (k,) the shooting patch's elements (ascending ids, as Solver._members)
+    src: np.ndarray        # (k,) the shooting patch's unburied elements (FormFactors.senders)
     N: np.ndarray          # (n, k) fraction of element e's flux that receiver i gets
     sdev: np.ndarray       # (k,) s_e - s
     far_ids: np.ndarray    # (m,) the row's other receivers
@@ -85,16 +85,13 @@ def resolve(ff, j, ids, F, near):
     """NearField for patch j's row (ids, F: its opaque factors (n,)) and its exact receivers `near`,
     or None (a patch of one element, nothing near, or nothing else in the row to balance against)."""
     d, m = ff.d, ff.m
-    src = ff.members[j]
-    src = src[ff.area[src] > 0]
+    src = ff.senders[j]
     if len(src) < 2:
         return None
     passing = np.any(m.tau[ids] > 0, axis=1) if np.any(m.tau > 0) else np.zeros(len(ids), bool)
-    is_near = np.isin(ids, near) & ~passing
-    cand = np.flatnonzero(is_near)
-    keep = cand[nearest(m.rep[ids[cand]], ff.p_origin[j], len(src))]
-    is_near[:] = False
-    is_near[keep] = True
+    cand = np.flatnonzero(np.isin(ids, near) & ~passing)
+    is_near = np.zeros(len(ids), bool)
+    is_near[cand[nearest(m.rep[ids[cand]], ff.p_origin[j], len(src))]] = True
     is_far = ~is_near & ~passing & (F > 0)
     if not is_near.any() or not is_far.any():
         return None

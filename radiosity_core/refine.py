@@ -185,8 +185,7 @@ def _emitter_weights(solver, m1, ff1, kids):
     p, n, off = m1.rep[kids], d1.e_normal[kids], ff1.recv_offset[kids]
     out = np.zeros((kids.size, 3))
     for j, scale in solver.exact_emitters.items():
-        members = np.flatnonzero(d1.e_patch == j)
-        Le = m1.emit[members].max(axis=0)
+        Le = m1.emit[ff1.members[j]].max(axis=0)
         front = (p - d1.p_centroid[j]) @ d1.p_normal[j] > 1e-9
         if front.any():
             F, _ = ff1.exact(j, None, points=p[front], normals=n[front], offsets=off[front], direct=True)
@@ -212,7 +211,7 @@ def _gathered_irradiance(solver, m1, ff1, kids):
         seen = np.repeat(S[j][None, :] / max(ff1.p_area[j], 1e-300), idx.size, axis=0)
         if shot is not None:
             # near the patch, what each of its elements shot (as its rows' near field sent it)
-            src = ff1.members[j][ff1.area[ff1.members[j]] > 0]
+            src = ff1.senders[j]
             close = np.flatnonzero(np.linalg.norm(kid_pts[idx] - ff1.p_origin[j], axis=1) < near_r[j])
             close = close[near_field.nearest(kid_pts[idx][close], ff1.p_origin[j], len(src))]
             if close.size and len(src) > 1:

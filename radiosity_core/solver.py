@@ -166,16 +166,8 @@ class Solver:
         over a row up to rounding, and no element's incident flux may go below zero: what that
         changes is booked as escaped, so the balance stays exact."""
         delta = np.maximum(delta, -self.received[ids])
-        refl = delta * self.rho[ids]
-        self.received[ids] += delta
-        self.total[ids] += refl
-        self.unsent[ids] += refl
-        self.absorbed += (delta - refl).sum(axis=0)
+        self._receive(ids, delta, direct=False)
         self.escaped -= delta.sum(axis=0)
-        pid = self.model.disc.e_patch[ids]
-        P = len(self.p_unsent)
-        for c in range(self.bands):
-            self.p_unsent[:, c] += np.bincount(pid, weights=refl[:, c], minlength=P)
 
     def unsent_flux(self):
         """Flux not yet shot, per band: reflected flux waiting in elements, plus the emission of
@@ -244,10 +236,11 @@ class Solver:
         d = self.model.disc
         flux = self.p_unsent[j].copy()
         members = self._members[j]
-        alive = members[self.area[members] > 0]                      # as near_field.resolve's src
-        phi = self.unsent[alive].copy()
-        if self.shot_elements is not None:
-            self.shot_elements[alive] += phi
+        phi = None
+        if self.shot_elements is not None:   # near receivers see the elements (near_field.py)
+            sent = self.ff.senders[j]
+            phi = self.unsent[sent].copy()
+            self.shot_elements[sent] += phi
         self.unsent[members] = 0.0
         self.p_unsent[j] = 0.0
         # importance: a patch whose first shot carries under 2% of the strongest first shot

@@ -13,11 +13,7 @@ from radiosity_core.scenes import cornell_box
 from radiosity_core.solver import Solver
 
 import cornell_reference
-
-
-def balance(st):
-    e, a, x, u = (np.asarray(st[k], float) for k in ("emitted", "absorbed", "escaped", "unsent"))
-    return np.max(np.abs(e - a - x - u) / e)
+from closed_form import energy_residual
 
 
 def resolved_rows(settings):
@@ -65,7 +61,7 @@ def test_cornell_medium_point_error_falls_and_sweeps_carry_it():
         while not sv.step(1.0):
             pass
         r = sv.result()
-        assert balance(r.stats) < 1e-12
+        assert energy_residual(r.stats) < 1e-12
         assert np.all(r.element_radiance >= 0)
         err[on] = cornell_reference.point_nrms(r.radiance_at(z["points"], z["faces"]), z["point"])
         if on:   # the later bounces went out in sweeps, which resolve the near field too

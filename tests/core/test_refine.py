@@ -4,15 +4,11 @@ reference than a uniform mesh with more elements, and the flux balance holds."""
 import numpy as np
 
 import cornell_reference
+from closed_form import energy_residual
 import radiosity_core as rc
 from radiosity_core.scenes import box_inward, cornell_box
 
 TABLE = (1.3, 2.7)      # the table top covers x, y in this range, 0.25 above a 4 x 4 floor
-
-
-def balance(st):
-    e, a, x, u = (np.asarray(st[k], float) for k in ("emitted", "absorbed", "escaped", "unsent"))
-    return np.max(np.abs(e - a - x - u) / e)
 
 
 def table_under_sky():
@@ -99,7 +95,7 @@ def test_refined_beats_a_uniform_mesh_with_more_elements():
     assert e_ref < 0.6 * e_coarser, (e_ref, e_coarser)
     # the skylight re-evaluated at the children: the flux balance holds, and the light gained beyond
     # the parents' single samples is a small correction
-    assert balance(refined.stats) < 1e-12
+    assert energy_residual(refined.stats) < 1e-12
     assert abs(refined._solver.refine_gain) < 0.02 * float(np.sum(refined._solver.emitted))
 
 
@@ -110,7 +106,7 @@ def test_cornell_refinement_keeps_balance_and_averages():
     assert ref.stats["refined_patches"] > 0
     assert ref.stats["elements"] > base.stats["elements"]
     assert ref.stats["patches"] == base.stats["patches"]
-    assert balance(ref.stats) < 1e-12
+    assert energy_residual(ref.stats) < 1e-12
     # redistribution within parents (the extrapolated tail of the accelerated solve included): face
     # averages move only by the better direct integration
     big = base.face_area > 0.01
@@ -141,4 +137,4 @@ def test_cornell_refined_beats_a_uniform_mesh_of_as_many_elements():
     uniform = rc.solve(s, rc.Settings.preset("medium", patch_fraction=1 / 16, elements_per_patch=1))
     assert refined.stats["elements"] < 1.1 * uniform.stats["elements"]
     assert err(refined) < 0.95 * err(uniform), (err(refined), err(uniform))
-    assert balance(refined.stats) < 1e-12
+    assert energy_residual(refined.stats) < 1e-12
