@@ -41,6 +41,7 @@ def settings_for(props, quality):
         overrides["tolerance"] = float(props.tolerance)
         overrides["method"] = props.method
         overrides["near_elements"] = bool(props.near_elements)
+        overrides["contact_refine"] = int(props.contact_refine)
         overrides["time_budget"] = float(props.time_budget) if props.time_budget > 0 else None
     try:
         return rc.Settings.preset(quality, **overrides)

@@ -65,7 +65,7 @@ class RENDER_PT_radiosity_advanced(_PropertiesPanel, bpy.types.Panel):
         layout.operator("radiosity.advanced_from_preset", icon="PRESET")
         col = layout.column()
         for name in ("element_size", "patch_size", "hemicube_resolution", "tolerance", "method", "near_elements",
-                     "time_budget"):
+                     "contact_refine", "time_budget"):
             col.prop(props, name)
 
 

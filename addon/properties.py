@@ -41,6 +41,7 @@ def fill_advanced_from_preset(props):
     if s.method in {m[0] for m in METHOD_ITEMS}:
         props.method = s.method
     props.near_elements = bool(s.near_elements)
+    props.contact_refine = int(s.contact_refine)
     props.time_budget = float(s.time_budget or 0.0)
 
 
@@ -80,6 +81,9 @@ class RadiositySceneSettings(bpy.types.PropertyGroup):
     near_elements: BoolProperty(name="Element Near Field", default=getattr(_M, "near_elements", True),
                                 description="Surfaces near a shooting patch see each of its elements, not "
                                             "the patch's mean (off: faster, coarser near contacts)")
+    contact_refine: IntProperty(name="Contact Refinement", default=getattr(_M, "contact_refine", 1), min=0, max=4,
+                                description="Times the patches along contact lines (objects resting on or "
+                                            "passing through surfaces) are refined after the solve (0: off)")
     time_budget: FloatProperty(name="Time Budget", default=0.0, min=0.0, unit="TIME_ABSOLUTE",
                                description="Stop after this many seconds (0 = no limit)")
 

@@ -58,6 +58,24 @@ def _transmission(model):
                   f"sky, light and reflected-light rays continue through them, tinted")
 
 
+def _refinement(d, settings):
+    """Refinement after convergence: where the light varies fast (settings.refine) and along the
+    contact lines the scene has (settings.contact_refine)."""
+    why = []
+    if settings.refine > 0:
+        why.append(f"elements whose light varies by more than {settings.refine:.0%} across them are subdivided "
+                   "after convergence")
+    lines = len(d.contact_lines)
+    if settings.contact_refine > 0 and lines:
+        why.append(f"{lines} contact line(s) where objects rest on or pass through surfaces: the patches along "
+                   f"them are refined {settings.contact_refine}x after convergence")
+    if why:
+        return True, "; ".join(why)
+    if lines:
+        return False, f"uniform meshing (Settings.refine = 0, contact_refine = 0: {lines} contact line(s) stay coarse)"
+    return False, "uniform meshing: no contact lines, and Settings.refine = 0"
+
+
 def analyze_model(model, settings):
     d = model.disc
     plan = Plan()
@@ -89,11 +107,7 @@ def analyze_model(model, settings):
     put("two_sided", two, "two-sided faces: back sides are receivers of their own" if two
         else "every face is one-sided: backs are black and opaque")
     put("transmission", *_transmission(model))
-    if settings.refine > 0:
-        put("refinement", True, f"elements whose light varies by more than {settings.refine:.0%} across them are "
-            "subdivided after convergence (beside contact lines, in shadowed corners)")
-    else:
-        put("refinement", False, "uniform meshing from the preset (Settings.refine = 0)")
+    put("refinement", *_refinement(d, settings))
     return plan
 
 

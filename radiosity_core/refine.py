@@ -9,6 +9,12 @@ beside contact lines and in corners, where the window's skylight ends, near brig
 evenly lit walls stay coarse. Up to settings.refine_levels passes, each halving the elements of the
 patches still flagged, so the finest elements gather where the light changes fastest.
 
+Contact lines (contact.py) are flagged by geometry, in settings.contact_refine passes whatever
+`refine` is: the corner spread cannot see them. A shelf hides the sky from the wall under it within
+a few centimetres (the wall there falls 0.549 -> 0.508 of its surroundings over the last 10 cm), and a
+0.3 m element continues a straight profile through its own mean and its inner corners, which is
+self-consistent and 10 % too bright at the line (tests/core/hard_cases/test_02_contact.py).
+
 Patches, their rows and every flux already shot stay as they are (nothing restarts). Each pass gives
 the children of a refined element:
   - direct light from emitting patches: the parent's received flux, split by the children's own
@@ -24,7 +30,7 @@ import numpy as np
 
 from . import lights, near_field
 from .formfactors import FormFactors, per_band
-from .interpolation import CornerValues, locate
+from .interpolation import LINE_TOL, CornerValues, locate
 from .mesh import patch_sizes
 from .model import Model
 
@@ -40,26 +46,61 @@ def indicator(d, area, interpolated, radiance):
     return np.where(alive, spread / max(mean, 1e-300), 0.0)
 
 
+def on_contact_line(d, area):
+    """Per element: does a receiving element have a corner on a contact line, on either side of it
+    (the surface that is cut, as the wall under a shelf, and the one that cuts it, as the shelf's
+    underside: both meet at a concave corner)?"""
+    ncorner = np.where(d.e_nv == 4, 4, 3)
+    ce, ck = np.nonzero(np.arange(4)[None, :] < ncorner[:, None])
+    corner = d.e_verts[ce, ck]
+    order = np.argsort(corner[:, 0], kind="stable")
+    xs = corner[order, 0]
+    out = np.zeros(len(d.e_area), bool)
+    for _, a, b, _ in d.contact_lines:
+        # only the corners within the segment's x range (plus the tolerance) can lie on it
+        idx = order[np.searchsorted(xs, min(a[0], b[0]) - LINE_TOL):
+                    np.searchsorted(xs, max(a[0], b[0]) + LINE_TOL, side="right")]
+        ab = b - a
+        t = np.clip((corner[idx] - a) @ ab / max(ab @ ab, 1e-300), 0, 1)
+        on = np.linalg.norm(corner[idx] - (a + t[:, None] * ab), axis=1) <= LINE_TOL
+        out[ce[idx[on]]] = True
+    return out & (area > 0)
+
+
 def refine(solver, scene, backend, levels=None):
-    """Subdivide fast-changing elements of a converged solver in place, in up to `levels` passes
-    (default settings.refine_levels: elements of patches flagged in every pass get 2^levels x
-    finer). Returns the number of patches refined (at least once)."""
+    """Subdivide fast-changing elements of a converged solver in place: the patches whose light
+    varies fast in up to `levels` passes (default settings.refine_levels, when settings.refine > 0),
+    the patches along contact lines in settings.contact_refine passes; elements of patches flagged in
+    every pass get 2^passes x finer. Returns the number of patches refined (at least once)."""
+    s = solver.settings
+    by_light = (s.refine_levels if levels is None else levels) if s.refine > 0 else 0
     refined = set()
-    for _ in range(solver.settings.refine_levels if levels is None else levels):
-        flagged = _refine_once(solver, scene, backend)
+    for k in range(max(by_light, s.contact_refine)):
+        flagged = _refine_once(solver, scene, backend, k < by_light, k < s.contact_refine)
         if not flagged.size:
             break
         refined.update(flagged.tolist())
     return len(refined)
 
 
-def _refine_once(solver, scene, backend):
+def _flagged(solver, by_light, at_contacts):
+    """The patches to refine: where the reconstruction departs from the element values by more
+    than settings.refine, and/or those with an element on a contact line."""
+    d0 = solver.model.disc
+    flags = np.zeros(len(d0.e_area), bool)
+    if by_light:
+        res = solver.result()
+        # res._indirect is what is reconstructed between points
+        flags |= indicator(d0, solver.area, res._indirect, res.element_radiance) > solver.settings.refine
+    if at_contacts:
+        flags |= on_contact_line(d0, solver.area)
+    return np.unique(d0.e_patch[flags])
+
+
+def _refine_once(solver, scene, backend, by_light=True, at_contacts=False):
     s = solver.settings
     m0, d0 = solver.model, solver.model.disc
-    res = solver.result()
-    interpolated = res._indirect                      # what is reconstructed between points
-    ind = indicator(d0, solver.area, interpolated, res.element_radiance)
-    flagged = np.unique(d0.e_patch[ind > s.refine])
+    flagged = _flagged(solver, by_light, at_contacts)
     if flagged.size == 0:
         return flagged
     pm = patch_sizes(d0)
@@ -68,6 +109,10 @@ def _refine_once(solver, scene, backend):
     d1 = m1.disc
     if len(d1.p_area) != len(d0.p_area):
         return flagged[:0]   # the patch structure must not change (it never does: only elements subdivide)
+    if len(d1.e_area) > s.max_elements:
+        m0.warnings.append(f"refinement stopped: {len(d1.e_area):,} elements would exceed max_elements "
+                           f"({s.max_elements:,}); {len(d0.e_area):,} kept")
+        return flagged[:0]
     if solver.occlusion:
         m1.classify_buried()
     ff1 = FormFactors(m1, solver.occlusion)

@@ -42,6 +42,12 @@ class Settings:
     refine: float = 0.0                  # adaptive refinement threshold on the indirect light's spread
                                          # within an element, relative to its radiance (0 = off)
     refine_levels: int = 2               # refinement passes: each halves the elements still flagged
+    contact_refine: int = 0              # refinement passes for the patches along contact lines, after
+                                         # convergence, whatever `refine` is (0 = off): there the light
+                                         # bends within centimetres, which a linear profile across a
+                                         # coarse element cannot follow (refine.py; on at draft only:
+                                         # medium's elements follow it, and a refined patch meets its
+                                         # neighbours with a seam, up to 1.6 % in radiance_at)
     accelerate: bool = True              # extrapolate the geometric tail once it is regular (rho near 1)
     force: frozenset = field(default_factory=frozenset)  # effects forced on (see analysis.py)
 
@@ -60,6 +66,8 @@ class Settings:
             raise RadiosityError("elements_per_patch must be at least 1")
         if self.refine_levels < 1:
             raise RadiosityError("refine_levels must be at least 1")
+        if self.contact_refine < 0:
+            raise RadiosityError("contact_refine must be 0 or more")
         for name in ("patch_size", "element_size", "time_budget"):
             v = getattr(self, name)
             if v is not None and not v > 0:
@@ -77,7 +85,8 @@ class Settings:
 
 PRESETS = {
     "draft": dict(patch_fraction=1 / 5, elements_per_patch=2, hemicube_resolution=32,
-                  tolerance=1e-2, shadow_samples=4, direct_shadow_samples=16, sky_resolution=12),
+                  tolerance=1e-2, shadow_samples=4, direct_shadow_samples=16, sky_resolution=12,
+                  contact_refine=1),
     "medium": dict(),
     "high": dict(patch_fraction=1 / 12, elements_per_patch=3, hemicube_resolution=96,
                  tolerance=2e-4, shadow_samples=9, direct_shadow_samples=144, coarse_below=0.02,

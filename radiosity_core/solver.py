@@ -380,8 +380,8 @@ class Solver:
             else:
                 t1 = time.perf_counter()
                 if self._finished() or not self.plan.needs["interreflection"]:
-                    if self.settings.refine > 0 and self.refined_patches is None and not self.cancelled:
-                        # one refinement pass on the converged solution, then finish
+                    if self.plan.needs["refinement"] and self.refined_patches is None and not self.cancelled:
+                        # refinement of the converged solution (its passes), then finish
                         self.refined_patches = refine(self, self.scene, self.backend)
                         self.stage_seconds["refinement"] = time.perf_counter() - t1
                         continue

@@ -42,12 +42,12 @@ def test_copy_from_preset_and_override_reaches_the_solver(clean):
     assert props.tolerance == pytest.approx(high.tolerance)
     assert bake.settings_for(props, "draft") == rc.Settings.preset("draft")  # override off: the preset
     props.use_advanced = True
-    assert props.near_elements == high.near_elements
+    assert props.near_elements == high.near_elements and props.contact_refine == high.contact_refine
     props.method, props.hemicube_resolution, props.time_budget, props.patch_size = "raytrace", 20, 2.5, 0.0
-    props.near_elements = False
+    props.near_elements, props.contact_refine = False, 0
     s = bake.settings_for(props, "draft")
     assert (s.method, s.hemicube_resolution, s.time_budget, s.patch_size) == ("raytrace", 20, 2.5, None)
-    assert s.near_elements is False
+    assert s.near_elements is False and s.contact_refine == 0
     props.hemicube_resolution = 21  # the core wants an even resolution: a clear message, no traceback
     with pytest.raises(bake.BakeError, match="Advanced settings"):
         bake.settings_for(props, "draft")

@@ -4,8 +4,9 @@ reference than a uniform mesh with more elements, and the flux balance holds."""
 import numpy as np
 
 import cornell_reference
-from closed_form import energy_residual
+from closed_form import add_box, energy_residual, rect_z
 import radiosity_core as rc
+from radiosity_core import refine
 from radiosity_core.scenes import box_inward, cornell_box
 
 TABLE = (1.3, 2.7)      # the table top covers x, y in this range, 0.25 above a 4 x 4 floor
@@ -138,3 +139,41 @@ def test_cornell_refined_beats_a_uniform_mesh_of_as_many_elements():
     assert refined.stats["elements"] < 1.1 * uniform.stats["elements"]
     assert err(refined) < 0.95 * err(uniform), (err(refined), err(uniform))
     assert energy_residual(refined.stats) < 1e-12
+
+
+def box_on_floor():
+    """A 0.8 m box on a 4 x 4 floor, under a 2 x 2 light: the floor is cut along the box's four
+    sides (contact.py)."""
+    s = rc.Scene()
+    grey = s.add_material(reflectance=(0.5,) * 3)
+    floor = s.add_mesh(rect_z(0, 4, 0, 4, 0), [[0, 1, 2, 3]], material=grey)[0]
+    box = add_box(s, (1.6, 2.4, 1.6, 2.4, 0, 0.8), grey, outward=True)
+    lamp = s.add_material(emission=(5,) * 3)
+    s.add_mesh(rect_z(1, 3, 1, 3, 3, up=False), [[0, 1, 2, 3]], material=lamp)
+    return s, floor, box
+
+
+def test_contact_lines_are_refined_and_nothing_else():
+    s, floor, box = box_on_floor()
+    base = rc.solve(s, rc.Settings.preset("draft", contact_refine=0))
+    r = rc.solve(s, rc.Settings.preset("draft"))
+    d0, d1 = base._model.disc, r._model.disc
+    on_line = refine.on_contact_line(d0, base.element_area)
+    touching = np.unique(d0.e_patch[on_line])
+    # both sides of each line: the floor it cuts, the box's sides and bottom that cut it (not its top)
+    assert set(np.unique(d0.e_face[on_line]).tolist()) == {floor, *box[:1], *box[2:]}
+    assert r.stats["refined_patches"] == touching.size
+    # the patches along the lines have 2 x 2 times the elements; every other patch keeps its own
+    n0, n1 = (np.bincount(d.e_patch, minlength=len(d.p_area)) for d in (d0, d1))
+    assert np.array_equal(n1[touching], 4 * n0[touching])
+    others = np.setdiff1d(np.arange(len(n0)), touching)
+    assert np.array_equal(n1[others], n0[others])
+    assert energy_residual(r.stats) < 1e-12
+    assert r.plan.needs["refinement"] and "4 contact line(s)" in r.plan.reasons["refinement"]
+    assert not base.plan.needs["refinement"] and "stay coarse" in base.plan.reasons["refinement"]
+
+
+def test_a_scene_without_contact_lines_is_not_refined():
+    r = rc.solve(table_under_sky(), rc.Settings.preset("draft"))
+    assert r.stats["contact_cuts"] == 0 and r.stats["refined_patches"] == 0
+    assert not r.plan.needs["refinement"] and "no contact lines" in r.plan.reasons["refinement"]

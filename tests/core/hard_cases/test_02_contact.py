@@ -6,30 +6,30 @@ on the floor (as the Cornell blocks do) and a 2 cm shelf touches the x=0 wall (n
   of the mean of the surroundings (a ring 0.2-0.4 m out);
 * no dark or bright halo just outside the contact line: radiance_at within one element of the
   contact (floor on the box's lit side, wall just above and just below the shelf), normalised by
-  the same surroundings, stays within 5 % of a reference profile solved at 'high' (HIGH_PROFILES,
-  measured once with this module's scene; at 'high' these profiles vary by 1-3 % over the zone,
-  so 5 % is a visible seam, not physics). The issue gives no number for halos: 5 % is ours.
+  the same surroundings, stays within 5 % of a converged profile (CONVERGED_PROFILES, measured
+  once with this module's scene at the 'reference' preset; these profiles vary by 1-10 % over the
+  zone, so 5 % is a visible seam, not physics). The issue gives no number for halos: 5 % is ours.
 * a two-sided wall passing through the floor (and ceiling and side walls), light on one side:
   the dark side obeys the thin-wall bounds of item 3 (1e-6 beyond one element, 1e-3 in the strip)."""
 import numpy as np
 import pytest
 
 import radiosity_core as rc
-from conftest import PRESETS, add_quads, balance_error, box_quads, dark_side_leak, element_size, grid_points, params, rect, solve
+from conftest import PRESETS, add_quads, balance_error, box_quads, dark_side_leak, element_size, grid_points, rect, solve
 
 UNDER_BOUND = 0.01
 HALO_BOUND = 0.05
 D = np.array([0.001, 0.005, 0.01, 0.02, 0.05, 0.1, 0.2, 0.3])
-# radiance_at / surroundings at distances D from the contact line, preset 'high', commit eab5f8c plus
-# corner extrapolation at contact lines (regenerate with `python tests/core/hard_cases/test_02_contact.py`
-# when the solver changes: the reference moves with it). A final gather at these points (16384 cosine
-# rays into the 'high' solution, direct light exact) agrees within 1.7 % (below the shelf), 0.8 %
-# (above it, on the floor). The profiles before the extrapolation (commit bd57f49) had a halo of their
-# own: wall_below_shelf read 0.532 at the line where the gather gives 0.496
-HIGH_PROFILES = {
-    "floor_lit_side": [1.3143, 1.3148, 1.3155, 1.3168, 1.3205, 1.3262, 1.3379, 1.348],
-    "wall_below_shelf": [0.5039, 0.5057, 0.508, 0.5125, 0.526, 0.5486, 0.5821, 0.5987],
-    "wall_above_shelf": [1.291, 1.2918, 1.2927, 1.2946, 1.3004, 1.3096, 1.3266, 1.3431],
+# radiance_at / surroundings at distances D from the contact line, preset 'reference' (39,664
+# elements, 85 s), 2026-12-18 with the element near field and contact refinement (regenerate with
+# `python tests/core/hard_cases/test_02_contact.py` when the solver changes: the reference moves with
+# it). Below the shelf, the line value 0.4927 agrees with a final gather into 'high' (exact
+# point-to-element factors and shadow rays from every element, 0.493); 'high' itself reads 0.491
+# (one contact pass) or 0.496 (two). The 'high' profile of eab5f8c, used before, read 0.504 there.
+CONVERGED_PROFILES = {
+    "floor_lit_side": [1.3081, 1.3089, 1.3099, 1.3119, 1.3175, 1.3263, 1.3381, 1.3456],
+    "wall_below_shelf": [0.4927, 0.4955, 0.4991, 0.5062, 0.5257, 0.5514, 0.5833, 0.6009],
+    "wall_above_shelf": [1.2901, 1.2913, 1.2927, 1.2956, 1.3047, 1.3161, 1.3253, 1.3437],
 }
 
 
@@ -82,27 +82,20 @@ def test_no_light_under_box_or_behind_shelf(preset, record):
     assert under < UNDER_BOUND and behind < UNDER_BOUND
 
 
-HALO_KNOWN = {("draft", "wall_below_shelf"):     # measured 2026-12-18 with near_elements (10.5 % without)
-              "wall just below the shelf 10.0 % brighter than the 'high' profile (bound 5 %): the light falls "
-              "steeply in the last 5 cm before the line (high: 0.508 / 0.526 / 0.549 at 1 / 5 / 10 cm) and "
-              "draft's 0.3 m wall elements continue a straight profile from their centres (0.556 at 1 cm); "
-              "the shelf's underside above it is no longer the cause (test below)"}
-
-
-@pytest.mark.parametrize("preset,profile", params([(p, k) for p in PRESETS for k in HIGH_PROFILES], HALO_KNOWN))
+@pytest.mark.parametrize("preset,profile", [(p, k) for p in PRESETS for k in CONVERGED_PROFILES])
 def test_no_halo_at_contact_line(preset, profile, record):
     r, room = solved(preset)
     L = profiles(r, room)[profile]      # floor_lit_side: the box's face toward the light, x = 2.6
     near = D <= element_size(4, 4, preset)
-    dev = float(np.max(np.abs(L[near] / np.asarray(HIGH_PROFILES[profile])[near] - 1)))
-    record(f"halo: |profile / high profile - 1| within one element ({profile})", HALO_BOUND, dev, r,
+    dev = float(np.max(np.abs(L[near] / np.asarray(CONVERGED_PROFILES[profile])[near] - 1)))
+    record(f"halo: |profile / converged profile - 1| within one element ({profile})", HALO_BOUND, dev, r,
            profile=np.round(L, 4).tolist())
-    assert dev < HALO_BOUND, f"{profile}: {np.round(L, 4)} vs {HIGH_PROFILES[profile]}"
+    assert dev < HALO_BOUND, f"{profile}: {np.round(L, 4)} vs {CONVERGED_PROFILES[profile]}"
 
 
-# the shelf's underside 1 cm from the wall, over the wall's surroundings, at 'high' (measured like
-# HIGH_PROFILES, near_elements off); at 'draft' 0.617 off, 0.575 on (2026-12-18)
-UNDERSIDE_HIGH = 0.519
+# the shelf's underside 1 cm from the wall, over the wall's surroundings, converged (measured with
+# CONVERGED_PROFILES; 'high' without the near field read 0.519)
+UNDERSIDE = 0.4941
 
 
 def shelf_underside(scene):
@@ -117,7 +110,8 @@ def shelf_underside(scene):
 
 def test_the_shelf_underside_sees_the_wall_s_dark_top():
     """At 'draft' the wall patch below the shelf is 0.8 m wide and its lower part is lit: shooting its
-    mean made the underside next to the wall 19 % too bright; its own elements bring that to 11 %."""
+    mean made the underside next to the wall 23 % brighter than converged; its own elements bring
+    that to 15 % (contact refinement on at draft, 2026-12-18)."""
     out = {}
     for on in (False, True):
         s, room = contact_scene()
@@ -126,7 +120,7 @@ def test_the_shelf_underside_sees_the_wall_s_dark_top():
         _, wall_sur = surroundings(r, room)
         out[on] = float(r.radiance_at(grid_points(0.01, 2.0, 1.2), shelf_face)[0, 0] / wall_sur)
         assert balance_error(r) < 1e-12
-    off_err, on_err = abs(out[False] - UNDERSIDE_HIGH), abs(out[True] - UNDERSIDE_HIGH)
+    off_err, on_err = abs(out[False] - UNDERSIDE), abs(out[True] - UNDERSIDE)
     assert on_err < 0.7 * off_err, out
 
 
@@ -154,7 +148,10 @@ def test_no_leak_through_intersecting_wall(preset, offset, record):
     assert far < 1e-6 and strip < 1e-3, f"leak: far {far:.3g}, strip {strip:.3g}"
 
 
-if __name__ == "__main__":   # print HIGH_PROFILES for the current solver (about a minute)
-    r, room = solved("high")
+if __name__ == "__main__":   # print CONVERGED_PROFILES and UNDERSIDE for the current solver (~2 min)
+    s, room = contact_scene()
+    r = rc.solve(s, rc.Settings.preset("reference"))
     for k, v in profiles(r, room).items():
         print(f'    "{k}": {np.round(v, 4).tolist()},')
+    print("UNDERSIDE =", round(float(r.radiance_at(grid_points(0.01, 2.0, 1.2), shelf_underside(s))[0, 0]
+                                     / surroundings(r, room)[1]), 4))
