@@ -44,10 +44,10 @@ def test_copy_from_preset_and_override_reaches_the_solver(clean):
     props.use_advanced = True
     assert props.near_elements == high.near_elements and props.contact_refine == high.contact_refine
     props.method, props.hemicube_resolution, props.time_budget, props.patch_size = "raytrace", 20, 2.5, 0.0
-    props.near_elements, props.contact_refine = False, 0
+    props.near_elements, props.contact_refine = False, 2
     s = bake.settings_for(props, "draft")
     assert (s.method, s.hemicube_resolution, s.time_budget, s.patch_size) == ("raytrace", 20, 2.5, None)
-    assert s.near_elements is False and s.contact_refine == 0
+    assert s.near_elements is False and s.contact_refine == 2
     props.hemicube_resolution = 21  # the core wants an even resolution: a clear message, no traceback
     with pytest.raises(bake.BakeError, match="Advanced settings"):
         bake.settings_for(props, "draft")
