@@ -3,7 +3,9 @@
 A corner's value is the area-weighted mean of the elements that meet there on the same surface:
 same mesh, side and material, normals within 30 degrees (so creases and material boundaries
 stay sharp, as in Blender's auto smooth) and the same side of any contact line through the corner
-(a wall standing on the floor keeps the floor's two sides apart).
+(a wall standing on the floor keeps the floor's two sides apart). A corner hanging inside a coarser
+element's edge (where a refined patch meets an unrefined one) takes the value along that edge, so
+the reconstruction has no seam there.
 
 Where the light bends, the mean would flatten it: at a contact line, and at the border of a surface
 (a ceiling meeting a wall, the edge of a light's hole), a corner takes instead the value that
@@ -32,12 +34,21 @@ class CornerValues:
         _, group = np.unique(keys, axis=0, return_inverse=True)
         self._groups(d, area, ce, group.reshape(-1))
         mean = self._mean(values[ce])
+        nxt = np.where(ck + 1 < ncorner[ce], ck + 1, 0)
+        prv = np.where(ck > 0, ck - 1, ncorner[ce] - 1)
+        # corners where the angles of the elements meeting there do not close around them: on a
+        # surface's border, or hanging inside a coarser element's edge
+        opened = self._angle_sum(d, ce, ck, nxt, prv) < 2 * np.pi - 1e-3
+        edges = _Edges(d, ce, ck, nxt) if opened.any() else None
         # a shelf hides half the sky from the wall under it; a ceiling darkens toward the wall it meets
-        bends = on_line | self._on_border(d, ce, ck, ncorner, patch_sizes(d)[d.e_patch[ce]] <= BORDER_MAX_M)
+        bends = on_line | self._on_border(ce, ck, prv, opened & (patch_sizes(d)[d.e_patch[ce]] <= BORDER_MAX_M), edges)
         if bends.any():
             # there a corner takes the value that keeps its element's linear profile through the
             # element's mean and its inner corners, not the mean itself (a halo an element wide)
             mean[bends] = self._mean(_extrapolated(values, mean, ce, ncorner, bends))[bends]
+        hanging = opened & ~bends & (area[ce] > 0)
+        if hanging.any():
+            mean = self._conforming(edges, mean, ce, ck, prv, hanging, area)
         cv = np.zeros((E, 4, values.shape[1]))
         cv[ce, ck] = mean
         cv[d.e_nv == 3, 3] = cv[d.e_nv == 3, 2]
@@ -59,30 +70,55 @@ class CornerValues:
             compat = valid & (np.einsum("ij,ij->i", n[ce], n[ce[pc]]) > COS_SMOOTH)
             self._partners.append((pc, np.where(compat, area[ce[pc]], 0.0)))
 
-    def _on_border(self, d, ce, ck, ncorner, asked):
-        """Which of the element corners `asked` lie on the border of their surface. Candidates: the
-        angles of the elements meeting there (the corner's partners) do not close around it. A
-        candidate is on the border when one of its element's two edges there is: no other element
-        of the surface has an edge through that edge's midpoint. (A corner where finer elements meet
-        a coarser one, along a cut or a refined patch, is no border: the coarse edge runs on.)"""
-        nc = ncorner[ce]
+    def _angle_sum(self, d, ce, ck, nxt, prv):
+        """Per element corner: the sum of the angles at that point of the elements of its surface."""
         v = d.e_verts[ce, ck]
-        nxt = np.where(ck + 1 < nc, ck + 1, 0)
-        prv = np.where(ck > 0, ck - 1, nc - 1)
         u, w = d.e_verts[ce, nxt] - v, d.e_verts[ce, prv] - v
         cos = np.einsum("ij,ij->i", u, w) / np.maximum(np.linalg.norm(u, axis=1) * np.linalg.norm(w, axis=1), 1e-300)
         angle = np.arccos(np.clip(cos, -1, 1))
         total = np.zeros(len(ce))
         for pc, weight in self._partners:
             total += np.where(weight > 0, angle[pc], 0.0)
-        out = asked & (total < 2 * np.pi - 1e-3)
-        if not out.any():
-            return out
-        edges = _Edges(d, ce, ck, nxt)
-        cand = np.flatnonzero(out)
-        # the edge leaving the corner is its element's edge k; the one arriving, edge k-1
-        out[cand] = edges.open(ce[cand], ck[cand]) | edges.open(ce[cand], prv[cand])
+        return total
+
+    @staticmethod
+    def _on_border(ce, ck, prv, candidates, edges):
+        """Which of the element corners `candidates` (the angles meeting there do not close around
+        them) lie on the border of their surface: one of the element's two edges there has no edge
+        across its line through that edge's midpoint. (A corner where finer elements meet a coarser
+        one, along a cut or a refined patch, is no border: the coarse edge runs on.)"""
+        out = candidates.copy()
+        cand = np.flatnonzero(candidates)
+        if cand.size:
+            out[cand] = edges.open(ce[cand], ck[cand]) | edges.open(ce[cand], prv[cand])
         return out
+
+    def _conforming(self, edges, mean, ce, ck, prv, hanging, area, passes=8):
+        """Where a refined patch meets a coarser one, every other fine corner hangs inside a coarse
+        element's edge (a T-vertex): it takes the value that edge interpolates there, and so do the
+        other corners at that point, so that the reconstruction has no seam (it jumped by up to 11 %
+        beside a refined patch). Only across edges at least 4/3 as long (refinement halves): two
+        grids of similar size meeting along a cut hang on each other, without a coarse side to
+        follow, and keep their means. A coarse corner can hang itself on a coarser edge: passes
+        repeat until nothing changes (each follows a strictly coarser edge, so it ends)."""
+        idx = np.flatnonzero(hanging)
+        for _ in range(passes):
+            new, moved = mean.copy(), np.zeros(len(mean), bool)
+            for j, at in ((edges.index[ce[idx], ck[idx]], edges.s0), (edges.index[ce[idx], prv[idx]], edges.s1)):
+                q = edges.across(j, at[j])
+                qq = np.maximum(q, 0)
+                ok = (q >= 0) & (area[ce[qq]] > 0) & (edges.hi[j] - edges.lo[j] < 0.75 * (edges.hi[qq] - edges.lo[qq]))
+                q, rows, jj = q[ok], idx[ok], j[ok]
+                u = ((at[jj] - edges.s0[q]) / (edges.s1[q] - edges.s0[q]))[:, None]
+                new[rows] = (1 - u) * mean[q] + u * mean[edges.end[q]]
+                moved[rows] = True
+            for pc, w in self._partners:          # the corner's partners at that point follow it
+                follow = ~moved & moved[pc] & (w > 0)
+                new[follow] = new[pc[follow]]
+            if np.array_equal(new, mean):
+                break
+            mean = new
+        return mean
 
     def _mean(self, corner_values):
         """Weighted mean over each corner's partners of a value given per element corner."""
@@ -119,8 +155,10 @@ class _Edges:
         _, line = np.unique(keys, axis=0, return_inverse=True)
         side = np.einsum("ij,ij->i", d.e_centroid[ce] - a, np.cross(n, t)) > 0
         s0, s1 = np.einsum("ij,ij->i", a, t), np.einsum("ij,ij->i", b, t)
+        self.s0, self.s1 = s0, s1
         self.lo, self.hi = np.minimum(s0, s1), np.maximum(s0, s1)
         self.mid = (s0 + s1) / 2
+        self.end = self.index[ce, nxt]                    # the corner row where each edge ends
         self.key = line.reshape(-1) * 2 + side
         # one sorted array: line and side first, then where the edge starts along the line (the
         # normalised scene lies within [-1, 1], so lo + 4 stays inside (0, 8))
@@ -139,6 +177,15 @@ class _Edges:
         q = self.order[np.maximum(pos, 0)]
         covered = (pos >= 0) & (self.key[q] == want) & (self.hi[q] >= self.mid[j] - self.tol)
         return ~covered
+
+    def across(self, j, at):
+        """The edge across the line of edges j that strictly contains the line position `at`
+        (beyond the tolerance at both ends), or -1."""
+        want = self.key[j] ^ 1
+        pos = np.searchsorted(self.sorted_at, want * 8.0 + (at + 4.0) - self.tol, side="right") - 1
+        q = self.order[np.maximum(pos, 0)]
+        inside = (pos >= 0) & (self.key[q] == want) & (self.lo[q] < at - self.tol) & (self.hi[q] > at + self.tol)
+        return np.where(inside, q, -1)
 
 
 def _extrapolated(values, mean, ce, ncorner, bends):

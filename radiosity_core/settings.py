@@ -46,8 +46,7 @@ class Settings:
                                          # convergence, whatever `refine` is (0 = off): there the light
                                          # bends within centimetres, which a linear profile across a
                                          # coarse element cannot follow (refine.py; on at draft only:
-                                         # medium's elements follow it, and a refined patch meets its
-                                         # neighbours with a seam, up to 1.6 % in radiance_at)
+                                         # medium's elements follow it, and it costs 1.45x there)
     accelerate: bool = True              # extrapolate the geometric tail once it is regular (rho near 1)
     force: frozenset = field(default_factory=frozenset)  # effects forced on (see analysis.py)
 

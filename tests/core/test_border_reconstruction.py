@@ -75,7 +75,9 @@ def test_corners_where_grids_meet_are_not_borders():
     cv = interpolation.CornerValues(d, r.element_area, r._indirect)
     nc = np.where(d.e_nv == 4, 4, 3)
     ce, ck = np.nonzero(np.arange(4)[None, :] < nc[:, None])
-    border = cv._on_border(d, ce, ck, nc, np.ones(len(ce), bool))
+    nxt, prv = np.where(ck + 1 < nc[ce], ck + 1, 0), np.where(ck > 0, ck - 1, nc[ce] - 1)
+    opened = cv._angle_sum(d, ce, ck, nxt, prv) < 2 * np.pi - 1e-3
+    border = cv._on_border(ce, ck, prv, opened, interpolation._Edges(d, ce, ck, nxt))
     P = d.e_verts[ce, ck] / m.scale + m.centre
     floor = (np.abs(d.e_normal[ce, 2] - 1) < 1e-9) & (np.abs(P[:, 2]) < 1e-9)
     inside = floor & border & np.all((P[:, :2] > 1e-6) & (P[:, :2] < 4 - 1e-6), axis=1)

@@ -177,3 +177,30 @@ def test_a_scene_without_contact_lines_is_not_refined():
     r = rc.solve(table_under_sky(), rc.Settings.preset("draft"))
     assert r.stats["contact_cuts"] == 0 and r.stats["refined_patches"] == 0
     assert not r.plan.needs["refinement"] and "no contact lines" in r.plan.reasons["refinement"]
+
+
+def test_a_refined_patch_meets_its_neighbours_without_a_seam():
+    """Where a refined patch (6 x 6 elements) meets an unrefined one (3 x 3), every other fine corner
+    lies inside a coarse element's edge; it takes the coarse edge's value there, so the indirect
+    light is continuous across the seam (it jumped by up to 11 % here before). Not within two coarse
+    elements of the box's corners, where the cuts run on from the contact lines' ends: a corner at a
+    line's end keeps a value of its own on each side (measured there: up to 39 %, as before)."""
+    from radiosity_core.interpolation import locate
+    s, floor, _ = box_on_floor()
+    r = rc.solve(s, rc.Settings.preset("medium", contact_refine=1))
+    m, d = r._model, r._model.disc
+    fl = np.flatnonzero((d.e_face == floor) & (r.element_area > 0))
+    v = d.e_verts[fl] / m.scale + m.centre
+    mid = ((v + np.roll(v, -1, axis=1)) / 2).reshape(-1, 3)
+    inward = np.repeat(d.e_centroid[fl] / m.scale + m.centre, 4, axis=0) - mid
+    a_pts, b_pts = mid + 1e-6 * inward, mid - 1e-6 * inward
+    ea, _ = locate(d, (a_pts - m.centre) * m.scale, np.full(len(mid), floor), 1, m.face_count)
+    eb, _ = locate(d, (b_pts - m.centre) * m.scale, np.full(len(mid), floor), 1, m.face_count)
+    a, _ = r.evaluate(a_pts, floor, quantity="indirect")
+    b, _ = r.evaluate(b_pts, floor, quantity="indirect")
+    ok = (eb >= 0) & (a[:, 0] > 0) & (b[:, 0] > 0)
+    seam = ok & (d.e_size[np.maximum(eb, 0)] > 1.5 * d.e_size[ea])       # fine side a, coarse side b
+    ends = np.array([[x, y, 0.0] for x in (1.6, 2.4) for y in (1.6, 2.4)])
+    seam &= np.linalg.norm(mid[:, None, :] - ends[None], axis=2).min(axis=1) > 0.35
+    assert seam.sum() > 20
+    assert np.max(np.abs(a[seam, 0] / b[seam, 0] - 1)) < 1e-4
