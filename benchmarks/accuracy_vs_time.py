@@ -392,9 +392,10 @@ def preset_front(ref, repeat, timeout):
 def code_state():
     """Which radiosity_core was measured: the commit and whether radiosity_core/ had uncommitted changes
     (other work in the same tree changes the numbers)."""
-    git = lambda *a: subprocess.run(["git", "-C", ROOT, *a], capture_output=True, text=True).stdout.strip()
-    head = git("rev-parse", "--short", "HEAD") or "unknown"
-    dirty = [ln[3:] for ln in git("status", "--porcelain", "--", "radiosity_core").splitlines()]
+    git = lambda *a: subprocess.run(["git", "-C", ROOT, *a], capture_output=True, text=True).stdout
+    head = git("rev-parse", "--short", "HEAD").strip() or "unknown"
+    # porcelain lines are "XY path": no strip, or the first line's leading blank goes and a letter with it
+    dirty = [ln[3:] for ln in git("status", "--porcelain", "--", "radiosity_core").splitlines() if ln.strip()]
     return f"radiosity_core at commit {head}, " + (f"with uncommitted changes to {', '.join(dirty)}" if dirty
                                                     else "no uncommitted changes")
 

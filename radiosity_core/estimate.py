@@ -1,7 +1,7 @@
 """What accuracy costs in time, before and after a solve.
 
 Each preset carries its error and time measured on the published Cornell box (point nRMS against
-the project's reference solve, benchmarks/accuracy_vs_time.py --presets, this 2-core machine).
+the project's reference solve: the preset rows of benchmarks/accuracy_vs_time.py, this 2-core machine).
 Other settings get the error a model fitted to the accuracy/time study predicts for them on the
 Cornell box, and every solve gets a time estimate from the counts the solver knows before it starts.
 Both models are fitted by benchmarks/fit_estimate.py (its docstring has their derivation):
@@ -17,14 +17,17 @@ from dataclasses import fields
 
 import numpy as np
 
-# preset -> (Cornell point nRMS vs reference, Cornell solve + evaluation seconds)
-MEASURED = {"draft": (0.0275, 0.89), "medium": (0.0082, 4.77), "high": (0.0037, 29.5)}
+# preset -> (Cornell point nRMS vs reference, Cornell solve + evaluation seconds): the preset rows of
+# benchmarks/accuracy_vs_time.py, 2026-12-18 at commit 3a55f79 (element near field; contact
+# refinement at draft), against the reference remade then
+MEASURED = {"draft": (0.0209, 2.23), "medium": (0.0067, 7.49), "high": (0.0035, 36.9)}
 
 # benchmarks/fit_estimate.py on benchmarks/results/accuracy_vs_time.csv
-# (benchmarks/results/estimate_fit.md: 31 Cornell rows, worst factor 1.41; 40 solve times, worst 1.35)
-ERROR_COEFFICIENTS = (0.01461, 7.435, 2.121, 1.995e-05)           # a^2, b^2, c^2, d
-ERROR_FIT_FACTOR = 1.41       # the fit's worst measured/predicted ratio over its rows
-TIME_COEFFICIENTS = (9.888e-4, 9.844e-7, 6.111e-7, 7.774e-7)      # t_patch, t_pixel, t_direct, t_pair (s)
+# (benchmarks/results/estimate_fit.md: 31 Cornell rows, worst factor 1.52; 43 solve times, worst 2.02:
+# the time model has no term for draft's contact refinement, which it underestimates by 1.8x)
+ERROR_COEFFICIENTS = (0.007446, 5.447, 0.5944, 0.000342)          # a^2, b^2, c^2, d
+ERROR_FIT_FACTOR = 1.52       # the fit's worst measured/predicted ratio over its rows
+TIME_COEFFICIENTS = (0.0018, 1.334e-06, 7.159e-07, 8.268e-07)     # t_patch, t_pixel, t_direct, t_pair (s)
 
 
 def preset_of(settings):

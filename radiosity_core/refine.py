@@ -10,10 +10,11 @@ evenly lit walls stay coarse. Up to settings.refine_levels passes, each halving 
 patches still flagged, so the finest elements gather where the light changes fastest.
 
 Contact lines (contact.py) are flagged by geometry, in settings.contact_refine passes whatever
-`refine` is: the corner spread cannot see them. A shelf hides the sky from the wall under it within
-a few centimetres (the wall there falls 0.549 -> 0.508 of its surroundings over the last 10 cm), and a
-0.3 m element continues a straight profile through its own mean and its inner corners, which is
-self-consistent and 10 % too bright at the line (tests/core/hard_cases/test_02_contact.py).
+`refine` is: the corner spread cannot see them. A shelf hides the ceiling from the wall under it
+within a few centimetres (converged, the wall falls from 0.55 to 0.49 of its surroundings over the
+last 10 cm), and draft's 0.4 m element continues a straight profile through its own mean and its
+inner corners, which is self-consistent and 10 % too bright at the line; refined once, 4 %
+(tests/core/hard_cases/test_02_contact.py).
 
 Patches, their rows and every flux already shot stay as they are (nothing restarts). Each pass gives
 the children of a refined element:

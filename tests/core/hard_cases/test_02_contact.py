@@ -20,16 +20,16 @@ from conftest import PRESETS, add_quads, balance_error, box_quads, dark_side_lea
 UNDER_BOUND = 0.01
 HALO_BOUND = 0.05
 D = np.array([0.001, 0.005, 0.01, 0.02, 0.05, 0.1, 0.2, 0.3])
-# radiance_at / surroundings at distances D from the contact line, preset 'reference' (39,664
-# elements, 85 s), 2026-12-18 with the element near field and contact refinement (regenerate with
+# radiance_at / surroundings at distances D from the contact line, preset 'reference' with one pass
+# of contact refinement (39,664 elements, 85 s), 2026-12-18 with the element near field (regenerate with
 # `python tests/core/hard_cases/test_02_contact.py` when the solver changes: the reference moves with
-# it). Below the shelf, the line value 0.4927 agrees with a final gather into 'high' (exact
+# it). Below the shelf, the line value 0.4926 agrees with a final gather into 'high' (exact
 # point-to-element factors and shadow rays from every element, 0.493); 'high' itself reads 0.491
 # (one contact pass) or 0.496 (two). The 'high' profile of eab5f8c, used before, read 0.504 there.
 CONVERGED_PROFILES = {
     "floor_lit_side": [1.3081, 1.3089, 1.3099, 1.3119, 1.3175, 1.3263, 1.3381, 1.3456],
-    "wall_below_shelf": [0.4927, 0.4955, 0.4991, 0.5062, 0.5257, 0.5514, 0.5833, 0.6009],
-    "wall_above_shelf": [1.2901, 1.2913, 1.2927, 1.2956, 1.3047, 1.3161, 1.3253, 1.3437],
+    "wall_below_shelf": [0.4926, 0.4955, 0.499, 0.5061, 0.5257, 0.5514, 0.5833, 0.601],
+    "wall_above_shelf": [1.2901, 1.2912, 1.2927, 1.2956, 1.3048, 1.3161, 1.3254, 1.3437],
 }
 
 
@@ -95,7 +95,7 @@ def test_no_halo_at_contact_line(preset, profile, record):
 
 # the shelf's underside 1 cm from the wall, over the wall's surroundings, converged (measured with
 # CONVERGED_PROFILES; 'high' without the near field read 0.519)
-UNDERSIDE = 0.4941
+UNDERSIDE = 0.5005
 
 
 def shelf_underside(scene):
@@ -110,8 +110,8 @@ def shelf_underside(scene):
 
 def test_the_shelf_underside_sees_the_wall_s_dark_top():
     """At 'draft' the wall patch below the shelf is 0.8 m wide and its lower part is lit: shooting its
-    mean made the underside next to the wall 23 % brighter than converged; its own elements bring
-    that to 15 % (contact refinement on at draft, 2026-12-18)."""
+    mean made the underside next to the wall 12 % brighter than converged; its own elements bring
+    that to 4 % (2026-12-18; without draft's contact refinement 23 % and 15 %)."""
     out = {}
     for on in (False, True):
         s, room = contact_scene()
@@ -150,7 +150,7 @@ def test_no_leak_through_intersecting_wall(preset, offset, record):
 
 if __name__ == "__main__":   # print CONVERGED_PROFILES and UNDERSIDE for the current solver (~2 min)
     s, room = contact_scene()
-    r = rc.solve(s, rc.Settings.preset("reference"))
+    r = rc.solve(s, rc.Settings.preset("reference", contact_refine=1))
     for k, v in profiles(r, room).items():
         print(f'    "{k}": {np.round(v, 4).tolist()},')
     print("UNDERSIDE =", round(float(r.radiance_at(grid_points(0.01, 2.0, 1.2), shelf_underside(s))[0, 0]
