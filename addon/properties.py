@@ -81,7 +81,7 @@ class RadiositySceneSettings(bpy.types.PropertyGroup):
     near_elements: BoolProperty(name="Element Near Field", default=getattr(_M, "near_elements", True),
                                 description="Surfaces near a shooting patch see each of its elements, not "
                                             "the patch's mean (off: faster, coarser near contacts)")
-    contact_refine: IntProperty(name="Contact Refinement", default=getattr(_M, "contact_refine", 1), min=0, max=4,
+    contact_refine: IntProperty(name="Contact Refinement", default=getattr(_M, "contact_refine", 0), min=0, max=4,
                                 description="Times the patches along contact lines (objects resting on or "
                                             "passing through surfaces) are refined after the solve (0: off)")
     time_budget: FloatProperty(name="Time Budget", default=0.0, min=0.0, unit="TIME_ABSOLUTE",

@@ -222,10 +222,7 @@ def _contact_sides(d, ce, corner):
         idx = order[np.searchsorted(fs, f):np.searchsorted(fs, f, side="right")]
         if not idx.size:
             continue
-        ab = b - a
-        t = np.clip((corner[idx] - a) @ ab / max(ab @ ab, 1e-300), 0, 1)
-        on = np.linalg.norm(corner[idx] - (a + t[:, None] * ab), axis=1) <= LINE_TOL
-        idx = idx[on]
+        idx = idx[on_segment(corner[idx], a, b)]
         side = (d.e_centroid[ce[idx]] - a) @ n > 0
         sig[idx] ^= codes[l, side.astype(int)]
         on_line[idx] = True
@@ -233,6 +230,13 @@ def _contact_sides(d, ce, corner):
 
 
 LINE_TOL = 1e-7    # normalised frame, as contact.TOL
+
+
+def on_segment(points, a, b):
+    """Which points lie on the segment ab (a contact line), within LINE_TOL."""
+    ab = b - a
+    t = np.clip((points - a) @ ab / max(ab @ ab, 1e-300), 0, 1)
+    return np.linalg.norm(points - (a + t[:, None] * ab), axis=1) <= LINE_TOL
 
 
 class _PieceTable:

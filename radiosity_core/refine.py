@@ -31,7 +31,7 @@ import numpy as np
 
 from . import lights, near_field
 from .formfactors import FormFactors, per_band
-from .interpolation import LINE_TOL, CornerValues, locate
+from .interpolation import LINE_TOL, CornerValues, locate, on_segment
 from .mesh import patch_sizes
 from .model import Model
 
@@ -61,10 +61,7 @@ def on_contact_line(d, area):
         # only the corners within the segment's x range (plus the tolerance) can lie on it
         idx = order[np.searchsorted(xs, min(a[0], b[0]) - LINE_TOL):
                     np.searchsorted(xs, max(a[0], b[0]) + LINE_TOL, side="right")]
-        ab = b - a
-        t = np.clip((corner[idx] - a) @ ab / max(ab @ ab, 1e-300), 0, 1)
-        on = np.linalg.norm(corner[idx] - (a + t[:, None] * ab), axis=1) <= LINE_TOL
-        out[ce[idx[on]]] = True
+        out[ce[idx[on_segment(corner[idx], a, b)]]] = True
     return out & (area > 0)
 
 
