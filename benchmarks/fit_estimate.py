@@ -16,6 +16,7 @@ sources added in quadrature, each with the power of its setting that its physics
 Time (solve seconds), from counts the solver knows before it starts:
 
     t = P (t_patch + t_pixel R^2 [occluded]) + t_direct E L n_direct [occluded] + t_pair E P [convex]
+        + t_refine K P
 
   P patches, E elements, L emitting patches, R hemi-cube resolution; [occluded] only when the plan
   casts rays, [convex] only when it does not (a convex room gets exact factors for every element and
@@ -60,11 +61,15 @@ def settings_of(row):
 
 
 def counts(scene_name, settings):
-    """(patches, elements, emitting patches, occluded) as the solver sees them before it starts."""
+    """(patches, elements, emitting patches, occluded, contact children) as the solver sees them
+    before it starts."""
     from accuracy_vs_time import build
+    from radiosity_core.refine import contact_children
     scene, _ = build(scene_name)
     s = rc.Solver(scene, settings)
-    return len(s.model.disc.p_area), len(s.model.disc.e_area), len(s.emitter_patches), bool(s.occlusion)
+    d = s.model.disc
+    K = contact_children(d, s.area, settings.contact_refine) if s.plan.needs["refinement"] else 0
+    return len(d.p_area), len(d.e_area), len(s.emitter_patches), bool(s.occlusion), K
 
 
 def main():
@@ -83,8 +88,8 @@ def main():
     # assumes every patch shoots, as in any room that reflects
     use = [(r, s) for r, s in use if r["scene"] != "ff"]
     for r, s in use:
-        P, E, L, occ = counts(r["scene"], s)
-        T.append(estimate.time_terms(P, E, L, occ, s))
+        P, E, L, occ, K = counts(r["scene"], s)
+        T.append(estimate.time_terms(P, E, L, occ, s, K))
         t.append(float(r["solve_s"]))
     T, t = np.array(T), np.array(t)
     k = nnls(T / t[:, None], np.ones_like(t))
@@ -95,7 +100,7 @@ def main():
          "refinement). Models: see the script's docstring.", "",
          f"Error: sqrt of the coefficients (a, b, c, sqrt d) = {', '.join(f'{v:.4g}' for v in np.sqrt(c))}; "
          f"{len(y)} rows, worst factor {fe.max():.2f}, RMS of log(pred / measured) {np.sqrt(np.mean(np.log(pe / y) ** 2)):.3f}.",
-         "", f"Time: (t_patch, t_pixel, t_direct, t_pair) = {', '.join(f'{v:.4g}' for v in k)} s; {len(t)} rows, "
+         "", f"Time: (t_patch, t_pixel, t_direct, t_pair, t_refine) = {', '.join(f'{v:.4g}' for v in k)} s; {len(t)} rows, "
          f"worst factor {ft.max():.2f}, RMS of log(pred / measured) {np.sqrt(np.mean(np.log(pt / t) ** 2)):.3f}.", "",
          "| scene | settings | measured nRMS | predicted | measured solve s | predicted |", "|---|---|---|---|---|---|"]
     ei = {id(r): (yy, p) for (r, _), yy, p in zip(er, y, pe)}

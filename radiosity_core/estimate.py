@@ -7,12 +7,15 @@ Cornell box, and every solve gets a time estimate from the counts the solver kno
 Both models are fitted by benchmarks/fit_estimate.py (its docstring has their derivation):
 
     error^2 = (a h)^2 + (b p / R)^2 + (c tol)^2 + d / n_direct
-    seconds = P (t_patch + t_pixel R^2) + t_direct E L n_direct + t_pair E P
+    seconds = P (t_patch + t_pixel R^2) + t_direct E L n_direct + t_pair E P + t_refine K P
 
 h the element size and p the patch size as fractions of the mesh extent, R the hemi-cube
 resolution, tol the tolerance, n_direct the shadow rays per emitting patch; P patches, E elements,
 L emitting patches (the R^2 and direct terms only when the plan casts rays; the E P term, exact
-factors between every element and patch, only when it does not: a convex room)."""
+factors between every element and patch, only when it does not: a convex room); K the children that
+contact refinement will make (known before the solve from the contact lines: refine.contact_children),
+each of which gathers its reflected light from every patch with exact factors. Refinement by the
+light's spread (settings.refine) is not modelled: where it flags is known only after convergence."""
 from dataclasses import fields
 
 import numpy as np
@@ -23,11 +26,11 @@ import numpy as np
 MEASURED = {"draft": (0.0209, 2.23), "medium": (0.0067, 7.49), "high": (0.0035, 36.9)}
 
 # benchmarks/fit_estimate.py on benchmarks/results/accuracy_vs_time.csv
-# (benchmarks/results/estimate_fit.md: 31 Cornell rows, worst factor 1.52; 43 solve times, worst 2.02:
-# the time model has no term for draft's contact refinement, which it underestimates by 1.8x)
+# (benchmarks/results/estimate_fit.md: 31 Cornell rows, worst factor 1.52; 43 solve times, worst 1.65;
+# without the contact-refinement term it was 2.02, draft's time underestimated by 1.8x)
 ERROR_COEFFICIENTS = (0.007446, 5.447, 0.5944, 0.000342)          # a^2, b^2, c^2, d
 ERROR_FIT_FACTOR = 1.52       # the fit's worst measured/predicted ratio over its rows
-TIME_COEFFICIENTS = (0.0018, 1.334e-06, 7.159e-07, 8.268e-07)     # t_patch, t_pixel, t_direct, t_pair (s)
+TIME_COEFFICIENTS = (0.001513, 1.234e-06, 8.537e-07, 9.48e-07, 3.968e-06)     # t_patch, t_pixel, t_direct, t_pair, t_refine (s)
 
 
 def preset_of(settings):
@@ -83,15 +86,17 @@ def expected_error(settings, scene=None):
     return float(np.sqrt(np.dot(terms, ERROR_COEFFICIENTS)))
 
 
-def time_terms(patches, elements, emitter_patches, occluded, settings):
+def time_terms(patches, elements, emitter_patches, occluded, settings, children=0):
     R2 = settings.hemicube_resolution ** 2 if settings.method == "hemicube" else 0
     return [patches, patches * R2 * occluded,
             elements * emitter_patches * settings.direct_shadow_samples * occluded,
-            elements * patches * (not occluded)]
+            elements * patches * (not occluded), children * patches]
 
 
-def seconds(patches, settings, elements=None, emitter_patches=1, occluded=True):
-    """Estimated solve time (s) on this machine for a scene of these counts."""
+def seconds(patches, settings, elements=None, emitter_patches=1, occluded=True, children=0):
+    """Estimated solve time (s) on this machine for a scene of these counts; `children`: the
+    elements contact refinement will make."""
     if elements is None:
         elements = patches * settings.elements_per_patch ** 2
-    return float(np.dot(time_terms(patches, elements, emitter_patches, occluded, settings), TIME_COEFFICIENTS))
+    return float(np.dot(time_terms(patches, elements, emitter_patches, occluded, settings, children),
+                        TIME_COEFFICIENTS))

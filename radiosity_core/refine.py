@@ -65,6 +65,16 @@ def on_contact_line(d, area):
     return out & (area > 0)
 
 
+def contact_children(d, area, passes):
+    """How many elements `passes` contact-refinement passes will make: each pass flags the same
+    patches (those with an element on a contact line) and quarters their elements again."""
+    if passes <= 0 or not len(d.contact_lines):
+        return 0
+    flagged = np.unique(d.e_patch[on_contact_line(d, area)])
+    n = int(np.isin(d.e_patch, flagged).sum())
+    return sum(n * 4 ** k for k in range(1, passes + 1))
+
+
 def refine(solver, scene, backend, levels=None):
     """Subdivide fast-changing elements of a converged solver in place: the patches whose light
     varies fast in up to `levels` passes (default settings.refine_levels, when settings.refine > 0),

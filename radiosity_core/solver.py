@@ -18,7 +18,7 @@ from .formfactors import FormFactors, per_band
 from .analysis import analyze_model
 from .model import Model
 from .near_field import SweepCorrection
-from .refine import refine
+from .refine import contact_children, refine
 from .result import Result
 from .settings import Settings
 
@@ -81,8 +81,9 @@ class Solver:
         self.total += emit_flux
         self.emitted += emit_flux.sum(axis=0)
         self.emitter_patches = np.flatnonzero(np.bincount(d.e_patch, weights=emit_flux.sum(1), minlength=P) > 0)
+        children = contact_children(d, self.area, s.contact_refine) if self.plan.needs["refinement"] else 0
         self.estimated_seconds = estimate.seconds(P, s, elements=E, emitter_patches=len(self.emitter_patches),
-                                                  occluded=self.occlusion)
+                                                  occluded=self.occlusion, children=children)
         pairs = len(self.emitter_patches) * len(self.ff.alive)
         self.exact_direct = pairs <= s.direct_pair_budget
         if not self.exact_direct:

@@ -171,6 +171,12 @@ def test_contact_lines_are_refined_and_nothing_else():
     assert energy_residual(r.stats) < 1e-12
     assert r.plan.needs["refinement"] and "4 contact line(s)" in r.plan.reasons["refinement"]
     assert not base.plan.needs["refinement"] and "stay coarse" in base.plan.reasons["refinement"]
+    # the time estimate knows before the solve how many children the pass will make (one pass: each
+    # flagged element becomes four, so the mesh grows by three quarters of them), and charges for them
+    children = refine.contact_children(d0, base.element_area, 1)
+    assert children == 4 * n0[touching].sum() and len(d1.e_area) - len(d0.e_area) == 3 * children // 4
+    assert refine.contact_children(d0, base.element_area, 2) == 5 * children
+    assert r.stats["estimated_seconds"] > base.stats["estimated_seconds"]
 
 
 def test_a_scene_without_contact_lines_is_not_refined():
