@@ -11,7 +11,8 @@ Methods (one interface):
   patch, each carrying an equal share of flux.
 Emitting patches shoot their emission with exact factors for every receiver whatever the method
 (direct light is then free of hemi-cube aliasing however small the source, and radiance_at can
-re-evaluate it at any point). Without occlusion (a convex arrangement) every factor is analytic,
+re-evaluate it at any point); in scenes too big for that (Settings.direct_pair_budget) still with
+exact factors, but fewer shadow rays, and the direct light stays in the elements. Without occlusion (a convex arrangement) every factor is analytic,
 rescaled to the patch's exact view of all faces, and no ray is cast."""
 from dataclasses import dataclass
 
@@ -205,7 +206,9 @@ class FormFactors:
         return ids[front & (self.d.e_patch[ids] != j)]
 
     # -- rows ----------------------------------------------------------------------------------------
-    def row(self, j, all_exact=False, coarse=False):
+    def row(self, j, all_exact=False, coarse=False, penumbra=None):
+        """Patch j's row. all_exact: every receiver gets its exact factor, with the direct light's
+        shadow rays (direct_shadow_samples) when `penumbra` (default: all_exact), else shadow_samples."""
         if self.p_area[j] <= 0:
             return Row(np.zeros(0, np.int32), np.zeros(0, np.float32), 0.0, 0)
         method = self.s.method
@@ -213,7 +216,7 @@ class FormFactors:
             return self._analytic_row(j)
         if method == "raytrace" or all_exact:
             # every receiver gets its exact factor: no hemi-cube, so no aliasing of small sources
-            return self._exact_row(j, self._in_front(j, self.alive), direct=all_exact)
+            return self._exact_row(j, self._in_front(j, self.alive), direct=all_exact if penumbra is None else penumbra)
         if method == "montecarlo":
             return self._montecarlo_row(j)
         return self._hemicube_row(j, coarse)

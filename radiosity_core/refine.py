@@ -114,6 +114,9 @@ def _refine_once(solver, scene, backend, by_light=True, at_contacts=False):
     pm = patch_sizes(d0)
     pm[flagged] *= 2
     m1 = Model(scene, s, backend, patch_m=pm)
+    # what was said about the scene (by the mesher, the solver) stays said: the finer model would
+    # repeat only the mesher's part
+    m1.warnings = m0.warnings
     d1 = m1.disc
     if len(d1.p_area) != len(d0.p_area):
         return flagged[:0]   # the patch structure must not change (it never does: only elements subdivide)

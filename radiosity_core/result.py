@@ -55,6 +55,8 @@ class Result:
             "partly_buried_elements": solver.buried[1], "stage_seconds": dict(solver.stage_seconds),
             "cached_rows": len(solver.cache), "row_cache_bytes": solver.cache_bytes,
             "backend": m.caster.backend, "exact_direct": solver.exact_direct,
+            # where direct light from emitters is computed: at every point, at elements, or by hemi-cube
+            "direct_light": "points" if solver.exact_direct else "elements" if solver.exact_emitter_rows else "hemicube",
             "sweeps": 0 if solver._sweeps is None else len(solver._sweeps),
             "refined_patches": solver.refined_patches or 0,
             "extrapolated_ratio": solver.extrapolated,

@@ -34,6 +34,10 @@ class Settings:
     shadow_samples: int = 4              # shadow rays per receiver toward a near source patch
     direct_shadow_samples: int = 64      # shadow rays per receiver toward each emitting patch (penumbrae)
     direct_pair_budget: int = 4_000_000  # receiver x emitter-patch pairs evaluated receiver-side
+                                         # (direct light re-evaluated at every point)
+    element_direct_budget: int = 40_000_000  # beyond that, pairs up to which emitters still shoot exact
+                                         # factors to every element (shadow_samples rays each), the
+                                         # direct light then interpolated from elements; beyond, hemi-cube
     sky_resolution: int = 16             # hemi-cube pixels across for each element's view of the sky
                                          # (8 left the floor under a skylight 20 % dark: too few
                                          # pixels fall in a small window)

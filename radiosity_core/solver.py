@@ -85,10 +85,22 @@ class Solver:
         self.estimated_seconds = estimate.seconds(P, s, elements=E, emitter_patches=len(self.emitter_patches),
                                                   occluded=self.occlusion, children=children)
         pairs = len(self.emitter_patches) * len(self.ff.alive)
+        # direct light: re-evaluated at every point (exact rows with penumbra rays), or, in scenes
+        # too big for that, received by elements through exact rows with few shadow rays and
+        # interpolated like the indirect light; only beyond that too, shot with the hemi-cube,
+        # whose pixel counts are a coin toss for elements smaller than a pixel's footprint (Cornell
+        # box at medium, direct light in elements: point nRMS 12.5 % by hemi-cube, 2.3 % by exact rows)
         self.exact_direct = pairs <= s.direct_pair_budget
+        self.exact_emitter_rows = pairs <= s.element_direct_budget
         if not self.exact_direct:
-            m.warnings.append(f"{len(self.emitter_patches)} emitting patches x {len(self.ff.alive)} elements exceed "
-                              f"the direct-light budget ({s.direct_pair_budget}); emitters shoot with the hemi-cube")
+            where = (f"elements receive it with exact factors ({s.shadow_samples} shadow rays each) and it is "
+                     f"interpolated between them, so shadow edges are only as sharp as the elements (Settings.refine "
+                     f"subdivides them)" if self.exact_emitter_rows else
+                     f"beyond element_direct_budget ({s.element_direct_budget:,}) too: emitters shoot with the "
+                     f"hemi-cube, which is noisy for small elements")
+            m.warnings.append(f"{len(self.emitter_patches)} emitting patches x {len(self.ff.alive):,} elements exceed "
+                              f"the direct-light budget ({s.direct_pair_budget:,}): direct light is not re-evaluated at "
+                              f"each point; {where}")
         self._emitter_queue = list(self.emitter_patches)
         self._emitter_reach = {}
         self.stage = "lights"
@@ -122,12 +134,12 @@ class Solver:
         for c in range(self.bands):
             self.p_unsent[:, c] += np.bincount(pid, weights=refl[:, c], minlength=P)
 
-    def _row(self, j, all_exact=False, coarse=False):
+    def _row(self, j, all_exact=False, coarse=False, penumbra=None):
         row = self.cache.get(j)
         if row is not None:
             self.cache.move_to_end(j)
             return row
-        row = self.ff.row(j, all_exact, coarse)
+        row = self.ff.row(j, all_exact, coarse, penumbra)
         row.prepare(self.rho, self.model.disc.e_patch, self.tau if self.plan.needs["transmission"] else None)
         self.cache[j] = row
         self.cache_bytes += row.nbytes()
@@ -140,8 +152,10 @@ class Solver:
 
     def _shoot(self, j, flux, direct=False, all_exact=False, coarse=False, phi=None):
         """Send `flux` (3,) from patch j along its form-factor row; phi (k, bands): how it is split
-        among the patch's elements, for a row whose near receivers see them (near_field.py)."""
-        row = self._row(j, all_exact, coarse)
+        among the patch's elements, for a row whose near receivers see them (near_field.py).
+        direct: booked as direct light, which radiance_at re-evaluates at each point (so its row
+        draws penumbrae with direct_shadow_samples rays)."""
+        row = self._row(j, all_exact, coarse, penumbra=direct)
         inc = row.incident(flux)
         refl = inc * self.rho[row.ids]
         self.total[row.ids] += refl
@@ -206,7 +220,7 @@ class Solver:
         d = self.model.disc
         members = d.e_patch == j
         flux = self.emit_flux[members].sum(axis=0)
-        row = self._shoot(j, flux, direct=self.exact_direct, all_exact=self.exact_direct)
+        row = self._shoot(j, flux, direct=self.exact_direct, all_exact=self.exact_emitter_rows)
         if self.exact_direct:
             self.exact_emitters[j] = row.scale
         face = int(d.e_face[members][0])

@@ -6,8 +6,8 @@ F12 = A2 L2 / (rho2 Le A1), which must be within 2 % of the closed form (REFEREN
 
 Modes: 'analytic' (the solver sees a convex arrangement: no rays), 'exact' (occlusion forced:
 receiver-side Lambert factors with shadow rays, the emitters' default), and the shooting rows of
-reflected light, forced onto the emitter by direct_pair_budget=0: 'hemicube' (with its near-field
-correction) and 'montecarlo'."""
+reflected light, forced onto the emitter by direct_pair_budget=0 and element_direct_budget=0:
+'hemicube' (with its near-field correction) and 'montecarlo'."""
 import math
 
 import numpy as np
@@ -26,8 +26,8 @@ CONFIGS = {
 MODES = {
     "analytic": {},
     "exact": dict(force={"occlusion"}),
-    "hemicube": dict(force={"occlusion"}, direct_pair_budget=0, method="hemicube"),
-    "montecarlo": dict(force={"occlusion"}, direct_pair_budget=0, method="montecarlo"),
+    "hemicube": dict(force={"occlusion"}, direct_pair_budget=0, element_direct_budget=0, method="hemicube"),
+    "montecarlo": dict(force={"occlusion"}, direct_pair_budget=0, element_direct_budget=0, method="montecarlo"),
 }
 
 
