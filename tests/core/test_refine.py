@@ -188,9 +188,10 @@ def test_a_scene_without_contact_lines_is_not_refined():
 def test_a_refined_patch_meets_its_neighbours_without_a_seam():
     """Where a refined patch (6 x 6 elements) meets an unrefined one (3 x 3), every other fine corner
     lies inside a coarse element's edge; it takes the coarse edge's value there, so the indirect
-    light is continuous across the seam (it jumped by up to 11 % here before). Not within two coarse
-    elements of the box's corners, where the cuts run on from the contact lines' ends: a corner at a
-    line's end keeps a value of its own on each side (measured there: up to 39 %, as before)."""
+    light is continuous across the seam (it jumped by up to 11 % here before). Not beside the box's
+    corners: there a coarse edge of the next piece runs past a contact line's end, while the fine
+    side's corner at the end bends with the line (measured: up to 39 % of the local indirect light,
+    at one fine edge beside each of three corners)."""
     from radiosity_core.interpolation import locate
     s, floor, _ = box_on_floor()
     r = rc.solve(s, rc.Settings.preset("medium", contact_refine=1))
@@ -210,3 +211,28 @@ def test_a_refined_patch_meets_its_neighbours_without_a_seam():
     seam &= np.linalg.norm(mid[:, None, :] - ends[None], axis=2).min(axis=1) > 0.35
     assert seam.sum() > 20
     assert np.max(np.abs(a[seam, 0] / b[seam, 0] - 1)) < 1e-4
+
+
+def test_the_floor_is_one_surface_around_a_box_corner():
+    """The floor's cuts run on from the box's sides (contact.py); at a contact line's end, the
+    elements beyond it lie on neither side of the line and share its end corner with both, so the
+    indirect light is continuous across the run-on right up to the box's corner (draft, where the
+    pieces' grids conform: it jumped by 3.3 % of the floor's radiance within 10 cm of a corner)."""
+    s, floor, _ = box_on_floor()
+    r = rc.solve(s, rc.Settings.preset("draft"))
+    mean = r.face_radiance[floor].sum()
+    t = np.linspace(0.002, 0.3, 150)
+    worst = 0.0
+    for corner, away in (((1.6, 1.6), (-1, -1)), ((2.4, 2.4), (1, 1)), ((2.4, 1.6), (1, -1)), ((1.6, 2.4), (-1, 1))):
+        for axis in (0, 1):           # the run-on of each of the two sides meeting at the corner
+            p = np.zeros((len(t), 3))
+            p[:, axis] = corner[axis]
+            p[:, 1 - axis] = corner[1 - axis] + away[1 - axis] * t
+            for sign in (1, -1):
+                q = p.copy()
+                q[:, axis] += sign * 1e-4
+                p_side, _ = r.evaluate(q, floor, quantity="indirect")
+                q[:, axis] -= 2 * sign * 1e-4
+                o_side, _ = r.evaluate(q, floor, quantity="indirect")
+                worst = max(worst, float(np.max(np.abs(p_side.sum(1) - o_side.sum(1))) / mean))
+    assert worst < 1e-3, worst
