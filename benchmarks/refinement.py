@@ -14,6 +14,10 @@ Cornell box and the furnished interior, each measured against a converged soluti
 Scenes and their converged answers (benchmarks/references/README.md):
   cornell   radiosity_core.scenes.cornell_box(), against cornell_reference.npz (the 'reference' preset) at
             its 5647 lightmap texel centres, exactly as benchmarks/accuracy_vs_time.py measures it.
+  cornell_elements  the same box and reference, every run with direct_pair_budget=0: the direct light is
+            received by elements and interpolated between them (as in scenes over the direct-light
+            budget, and in classic radiosity), not re-evaluated at every point, so its shadows and the
+            dark lines at the blocks' feet are the elements' to draw: the case refinement was made for.
   interior  blend_scenes/interior.blend extracted by the add-on (addon.extract through the bpy module: sky
             through the window, a ceiling area light, a point lamp, table and couch), against
             interior_reference.npz, a converged fine uniform solve (REF_SETTINGS), at points on a regular
@@ -140,7 +144,7 @@ def _inside(G, q, inset):
 def build(name, tmp):
     """(scene, points, faces, reference radiance (N,3) or None)."""
     from radiosity_core.scenes import cornell_box
-    if name == "cornell":
+    if name in ("cornell", "cornell_elements"):
         d = np.load(CORNELL_REF)
         return cornell_box()[0], d["points"], d["faces"], d["point"]
     if name == "interior":
@@ -251,7 +255,8 @@ def tolerance_study(tolerances, pf, epp, tmp, timeout):
 # the sweep: uniform element sizes against refinement thresholds, at each scene's preset. The interior
 # runs at 'high' (the reference's hemi-cube and shadow rays): at 'medium' those alone leave 1.4 % on the
 # reference's own mesh (pf 1/12, 4 x 4 elements), so no mesh could show the 1 % level there.
-SWEEP_PRESET = {"cornell": "medium", "interior": "high"}
+SWEEP_PRESET = {"cornell": "medium", "cornell_elements": "medium", "interior": "high"}
+SCENE_SETTINGS = {"cornell_elements": dict(direct_pair_budget=0)}   # added to every run of the scene
 
 
 def sweep(scene):
@@ -263,7 +268,17 @@ def sweep(scene):
     ref1 = lambda pf, e, t: C.append(("refined", f"patch_fraction=1/{pf} elements_per_patch={e} refine={t:g} "
                                       "refine_levels=1",
                                       dict(patch_fraction=1 / pf, elements_per_patch=e, refine=t, refine_levels=1)))
-    if scene == "cornell":
+    if scene == "cornell_elements":
+        for pf in (8, 12):
+            for e in (1, 2, 3, 4):
+                uni(pf, e)
+        uni(16, 2)
+        for pf, e, t in ((8, 1, 0.05), (8, 1, 0.02), (8, 1, 0.01), (12, 1, 0.05), (12, 1, 0.02), (8, 2, 0.02),
+                         (8, 2, 0.01)):
+            ref(pf, e, t)
+        for pf, e, t in ((12, 1, 0.02), (8, 2, 0.02)):
+            ref1(pf, e, t)
+    elif scene == "cornell":
         for pf in (5, 8, 12):
             for e in (1, 2, 3):
                 uni(pf, e)
@@ -398,7 +413,7 @@ def main():
             _, _, _, ref = build(sc, tmp)
             for approach, label, ov in sweep(sc):
                 try:
-                    st = dict(ov, preset=SWEEP_PRESET[sc])
+                    st = dict(ov, preset=SWEEP_PRESET[sc], **SCENE_SETTINGS.get(sc, {}))
                     if sc == "interior" and a.tolerance is not None:
                         st["tolerance"] = a.tolerance
                     row, values = spawn(dict(scene=sc, settings=st), tmp, a.timeout)
