@@ -5,7 +5,7 @@ from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty, Po
 from . import rc
 
 QUALITY_ITEMS = [
-    ("draft", "Draft", "Fast preview: coarse elements, loose tolerance"),
+    ("draft", "Draft", "Fast preview: coarse elements, few shadow rays"),
     ("medium", "Medium", "Balanced quality and time"),
     ("high", "High", "Fine elements, tight tolerance"),
     ("reference", "Reference", "Converged solution for comparisons; slow"),

@@ -87,8 +87,11 @@ class Settings:
 
 
 PRESETS = {
+    # draft: coarse elements, few rays; its tolerance is medium's order, since rows are cached and
+    # reshooting costs no rays (Cornell box: 1e-2 -> 2e-3 took point nRMS 2.09 -> 1.72 % in the same
+    # 2.3 s; the furnished interior 2.93 -> 2.54 % for 1.2x the time)
     "draft": dict(patch_fraction=1 / 5, elements_per_patch=2, hemicube_resolution=32,
-                  tolerance=1e-2, shadow_samples=4, direct_shadow_samples=16, sky_resolution=12,
+                  tolerance=2e-3, shadow_samples=4, direct_shadow_samples=16, sky_resolution=12,
                   contact_refine=1),
     "medium": dict(),
     "high": dict(patch_fraction=1 / 12, elements_per_patch=3, hemicube_resolution=96,

@@ -4,7 +4,8 @@ A skylight room (tests/core/test_sky_windows.py's, two-sided walls) under a unif
 of the sky's light falls on the room's outside and goes straight back up. Measured against all the
 light that entered, the solve stopped while the inside was still filling: the inside floor's mean
 was 15.0 % below the converged answer (tolerance 1e-6) at draft and 1.4 % at medium. Against the
-light still in the scene: 7.3 % and 0.66 % (measured 2026-12-18). The bounds sit between."""
+light still in the scene: 7.3 % and 0.66 % (measured 2026-12-18); with draft's tolerance 2e-3 (was
+1e-2), 0.93 % at draft, in the same 1.3 s. The bounds sit between."""
 import os
 import sys
 
@@ -16,7 +17,7 @@ import radiosity_core as rc
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from test_sky_windows import skylight_room  # noqa: E402
 
-BOUND = {"draft": 0.10, "medium": 0.01}
+BOUND = {"draft": 0.02, "medium": 0.01}
 
 
 def inside_floor_mean(r, floor):
