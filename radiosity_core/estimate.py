@@ -21,16 +21,16 @@ from dataclasses import fields
 import numpy as np
 
 # preset -> (Cornell point nRMS vs reference, Cornell solve + evaluation seconds): the preset rows of
-# benchmarks/accuracy_vs_time.py, 2026-12-18 at commit 3a55f79 (element near field; contact
-# refinement at draft), against the reference remade then
-MEASURED = {"draft": (0.0209, 2.23), "medium": (0.0067, 7.49), "high": (0.0035, 36.9)}
+# benchmarks/accuracy_vs_time.py, 2026-12-18 at commit 3aadbca (element near field; contact
+# refinement and tolerance 2e-3 at draft), against the reference remade at 15:54 that day
+MEASURED = {"draft": (0.0172, 2.54), "medium": (0.0067, 6.44), "high": (0.0035, 37.1)}
 
 # benchmarks/fit_estimate.py on benchmarks/results/accuracy_vs_time.csv
-# (benchmarks/results/estimate_fit.md: 31 Cornell rows, worst factor 1.52; 43 solve times, worst 1.65;
+# (benchmarks/results/estimate_fit.md: 31 Cornell rows, worst factor 1.60; 43 solve times, worst 1.71;
 # without the contact-refinement term it was 2.02, draft's time underestimated by 1.8x)
-ERROR_COEFFICIENTS = (0.007446, 5.447, 0.5944, 0.000342)          # a^2, b^2, c^2, d
-ERROR_FIT_FACTOR = 1.52       # the fit's worst measured/predicted ratio over its rows
-TIME_COEFFICIENTS = (0.001513, 1.234e-06, 8.537e-07, 9.48e-07, 3.968e-06)     # t_patch, t_pixel, t_direct, t_pair, t_refine (s)
+ERROR_COEFFICIENTS = (0.007093, 4.995, 0.5961, 0.0004112)          # a^2, b^2, c^2, d
+ERROR_FIT_FACTOR = 1.60       # the fit's worst measured/predicted ratio over its rows
+TIME_COEFFICIENTS = (0.001454, 1.21e-06, 8.645e-07, 9.615e-07, 4.115e-06)   # t_patch, t_pixel, t_direct, t_pair, t_refine (s)
 
 
 def preset_of(settings):

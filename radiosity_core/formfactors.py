@@ -12,8 +12,9 @@ Methods (one interface):
 Emitting patches shoot their emission with exact factors for every receiver whatever the method
 (direct light is then free of hemi-cube aliasing however small the source, and radiance_at can
 re-evaluate it at any point); in scenes too big for that (Settings.direct_pair_budget) still with
-exact factors, but fewer shadow rays, and the direct light stays in the elements. Without occlusion (a convex arrangement) every factor is analytic,
-rescaled to the patch's exact view of all faces, and no ray is cast."""
+exact factors, but fewer shadow rays, and the direct light stays in the elements. Without occlusion
+(a convex arrangement) every factor is analytic, rescaled to the patch's exact view of all faces,
+and no ray is cast."""
 from dataclasses import dataclass
 
 import numpy as np
