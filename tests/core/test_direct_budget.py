@@ -65,7 +65,7 @@ def test_over_the_budget_elements_receive_exact_direct_light(solves):
 def test_the_shadow_in_elements_is_what_refinement_refines(solves):
     """With the direct light in the elements, its shadows and the dark line at the box's foot are
     theirs to draw: refinement flags where it changes fast (Cohen et al. 1986) and gets closer to the
-    per-point solve (measured at draft: 9.7 % -> 2.7 % with 18 of 179 patches refined)."""
+    per-point solve (measured at draft: 10.4 % -> 2.6 % with 19 of 179 patches refined)."""
     s, pts, out = solves
     ref = out["points"][1]
     coarse = rc.solve(s, rc.Settings.preset("draft", direct_pair_budget=0, contact_refine=0))

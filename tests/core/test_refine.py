@@ -228,11 +228,9 @@ def test_the_floor_is_one_surface_around_a_box_corner():
             p = np.zeros((len(t), 3))
             p[:, axis] = corner[axis]
             p[:, 1 - axis] = corner[1 - axis] + away[1 - axis] * t
-            for sign in (1, -1):
-                q = p.copy()
-                q[:, axis] += sign * 1e-4
-                p_side, _ = r.evaluate(q, floor, quantity="indirect")
-                q[:, axis] -= 2 * sign * 1e-4
-                o_side, _ = r.evaluate(q, floor, quantity="indirect")
-                worst = max(worst, float(np.max(np.abs(p_side.sum(1) - o_side.sum(1))) / mean))
+            one, other = p.copy(), p.copy()
+            one[:, axis] += 1e-4
+            other[:, axis] -= 1e-4
+            jump = r.evaluate(one, floor, quantity="indirect")[0] - r.evaluate(other, floor, quantity="indirect")[0]
+            worst = max(worst, float(np.max(np.abs(jump.sum(1))) / mean))
     assert worst < 1e-3, worst
