@@ -98,6 +98,11 @@ class BakeJob:
                 self.solver = rc.Solver(self.extraction.scene, self.settings)
             except rc.RadiosityError as e:
                 raise BakeError(f"The scene cannot be solved: {e}") from None
+            # what the solver will simulate and why, known before the first shot (the panel shows it
+            # while the bake runs; the batch command prints it first)
+            self.plan_before = ["Plan before the bake:", *plan_lines(self.solver.plan)]
+            if props is not None:
+                props.last_report = "\n".join(self.plan_before)
         except BaseException:
             self._restore_previews()
             raise
@@ -192,9 +197,7 @@ class BakeJob:
         lines += _stat_lines(stats, self.quality, seconds)
         plan = getattr(result, "plan", None)
         if getattr(plan, "needs", None):
-            on = [k.replace("_", " ") for k, v in plan.needs.items() if v]
-            off = [k.replace("_", " ") for k, v in plan.needs.items() if not v]
-            lines.append(f"Solver plan: {', '.join(on) or 'nothing'} on; {', '.join(off) or 'nothing'} off")
+            lines += ["Plan (what each decision cost or saved):", *plan_lines(plan, stats)]
             stats["plan_reasons"] = dict(getattr(plan, "reasons", {}))
         if self.writes_attributes:
             lines.append(f"Wrote '{writeback.FRONT}' to {n} meshes"
@@ -296,6 +299,34 @@ def _count(v):
     return len(v) if isinstance(v, (list, tuple)) else int(v or 0)
 
 
+def plan_lines(plan, stats=None):
+    """One line per effect of the solver's plan: on or off and why; after a bake (stats), also what
+    the decision cost or saved."""
+    out = []
+    for effect, on in plan.needs.items():
+        line = f"  {effect.replace('_', ' ')}: {'on' if on else 'off'} - {plan.reasons.get(effect, '')}"
+        cost = _effect_cost(effect, on, stats) if stats is not None else ""
+        out.append(line + (f" [{cost}]" if cost else ""))
+    return out
+
+
+def _effect_cost(effect, on, stats):
+    stage = stats.get("stage_seconds") or {}
+    if effect == "occlusion":
+        return (f"{_count(stats.get('rays')):,} rays, {stats.get('ray_seconds', 0.0):.2f} s in ray casting" if on
+                else "no ray cast: exact analytic factors")
+    if effect == "color":
+        return "3 colour bands solved" if on else "1 band solved for all three"
+    if effect == "interreflection":
+        return (f"{_count(stats.get('shots')):,} shots, {stage.get('shooting', 0.0):.2f} s" if on
+                else "one direct pass, no shooting loop")
+    if effect in ("point_lights", "sun", "sky"):
+        return f"light stage {stage.get('lights', 0.0):.2f} s" if on else "no light stage for it"
+    if effect == "refinement" and on:
+        return f"{_count(stats.get('refined_patches'))} patches refined, {stage.get('refinement', 0.0):.2f} s"
+    return ""
+
+
 def _stat_lines(stats, quality, seconds):
     lines = []
     head = "Cancelled: partial result kept" if stats.get("cancelled") else "Done"
@@ -323,15 +354,18 @@ def _stat_lines(stats, quality, seconds):
 
 
 def run_bake(scene, *, quality=None, target=None, selected_only=None, progress=None,
-             lightmap_dir=None, texel_density=None, lightmap_content=None):
+             lightmap_dir=None, texel_density=None, lightmap_content=None, on_plan=None):
     """Bake `scene` to completion. progress(fraction, message) is called between steps; returning
-    False cancels, keeping the partial result. Raises BakeError for a scene that cannot be baked.
+    False cancels, keeping the partial result. on_plan(lines) gets the solver's plan before the first
+    step. Raises BakeError for a scene that cannot be baked.
     quality, target and selected_only default to the scene's settings (scene.radiosity). Targets LIGHTMAP and BOTH write `<object>_radiosity.exr` into lightmap_dir (default: the scene's
     Lightmap Folder, '//lightmaps' beside the saved .blend) at texel_density texels per scene unit
     (default: the scene's; objects with their own density keep it) holding lightmap_content
     ('radiance', 'irradiance' or 'indirect'; default: the scene's)."""
     job = BakeJob(scene, quality=quality, target=target, selected_only=selected_only, lightmap_dir=lightmap_dir,
                   texel_density=texel_density, lightmap_content=lightmap_content)
+    if on_plan is not None:
+        on_plan(job.plan_before)
     while not job.step(0.1):
         if progress is not None and progress(job.fraction, job.message) is False:
             job.cancel()

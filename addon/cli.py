@@ -303,6 +303,11 @@ def bake_file(args: argparse.Namespace) -> list[str]:
                 pkg.unregister()
 
 
+def _print_lines(lines):
+    for line in lines:
+        print(line, flush=True)
+
+
 def _bake_and_save(args, pkg, source, output, save_blend, stem) -> list[str]:
     import bpy
 
@@ -322,7 +327,7 @@ def _bake_and_save(args, pkg, source, output, save_blend, stem) -> list[str]:
         with ctrl_c_cancels(progress):
             report = bake.run_bake(scene, quality=args.quality, target=args.target.upper(),
                                    progress=progress, lightmap_dir=output, texel_density=args.texel_density,
-                                   lightmap_content=args.lightmap_content)
+                                   lightmap_content=args.lightmap_content, on_plan=_print_lines)
     except bake.BakeError as ex:
         raise CliError(str(ex)) from None
     finally:

@@ -35,7 +35,9 @@ def point_irradiance(model, light, points, normals, offsets):
     rays = 0
     lit = np.flatnonzero(g > 0)
     through = np.zeros((len(points), 3))    # per band: window panes between tint and dim the light
-    if lit.size:
+    if lit.size and not model.occlusion:
+        through[lit] = 1.0      # a convex room with the lamp inside: nothing can block it, no ray
+    elif lit.size:
         o = points[lit] + offsets[lit]
         through[lit] = model.caster.through(o, light["position"] - o, np.full(lit.size, 1 - 1e-6))
         rays = lit.size

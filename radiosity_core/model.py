@@ -34,6 +34,7 @@ class Model:
             raise RadiosityError(f"the scene has no usable faces: all {scene.face_count} faces are degenerate")
         self.disc = disc
         self.warnings = list(warnings)
+        self.occlusion = True            # the solver sets its plan's: False, nothing can shadow anything
         self.face_count = scene.face_count
         rho = np.array([m.reflectance for m in scene.materials])
         emit = np.array([m.emission for m in scene.materials])

@@ -116,7 +116,7 @@ def _refine_once(solver, scene, backend, by_light=True, at_contacts=False):
     m1 = Model(scene, s, backend, patch_m=pm)
     # what was said about the scene (by the mesher, the solver) stays said: the finer model would
     # repeat only the mesher's part
-    m1.warnings = m0.warnings
+    m1.warnings, m1.occlusion = m0.warnings, m0.occlusion
     d1 = m1.disc
     if len(d1.p_area) != len(d0.p_area):
         return flagged[:0]   # the patch structure must not change (it never does: only elements subdivide)

@@ -42,7 +42,7 @@ class Solver:
         self.model = m = Model(scene, s, backend)
         d = m.disc
         self.plan = analyze_model(m, s)
-        self.occlusion = self.plan.needs["occlusion"]
+        self.occlusion = m.occlusion = self.plan.needs["occlusion"]
         self.buried = (0, 0)
         if self.occlusion:
             self.buried = m.classify_buried()

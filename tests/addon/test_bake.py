@@ -46,6 +46,38 @@ def test_attribute_equals_core_solution_of_extracted_scene(build):
     assert "Done" in bpy.context.scene.radiosity.last_report
 
 
+def test_the_plan_is_shown_before_and_after_the_bake(build):
+    """Issue 6: one line per effect with its reason, before the first shot (the panel shows it while
+    the bake runs, the batch command prints it first) and after, with what each decision cost."""
+    _lit_room(build)
+    scene = bpy.context.scene
+    job = bake.BakeJob(scene, quality="draft")
+    before = scene.radiosity.last_report.splitlines()
+    assert before[0] == "Plan before the bake:" and len(before) == 1 + len(job.solver.plan.needs)
+    assert "  occlusion: on - " in before[1] and "  color: on - " in before[2]  # a coloured wall, a patch lamp
+    assert any(line.startswith("  point lights: on - ") for line in before)
+    while not job.step(0.1):
+        pass
+    report = job.finish()
+    after = report.lines[report.lines.index("Plan (what each decision cost or saved):") + 1:]
+    occlusion = next(line for line in after if line.startswith("  occlusion: on - "))
+    rays = report.stats["rays"]
+    assert rays > 0 and f"[{rays:,} rays, " in occlusion
+    assert any(line.startswith("  interreflection: on - ") and f"[{report.stats['shots']:,} shots" in line
+               for line in after)
+    # a convex room with nothing inside: no visibility, and the report says what that saved
+    for ob in list(bpy.data.objects):
+        if ob.name in ("Patch", "Bulb"):
+            bpy.data.objects.remove(ob)
+    build.light("Bulb", "POINT", location=(2.0, 2.0, 1.5), energy=150.0)
+    report = bake.run_bake(scene, quality="draft", on_plan=lambda lines: printed.extend(lines))
+    assert report.stats["rays"] == 0
+    assert any(line.startswith("  occlusion: off - ") and "[no ray cast" in line for line in report.lines)
+
+
+printed = []
+
+
 def _floor_value(build, ob, point, attr="Radiosity"):
     pos = build.corner_positions(ob)
     i = int(np.argmin(np.linalg.norm(pos - np.asarray(point), axis=1)))

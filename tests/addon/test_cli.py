@@ -168,6 +168,10 @@ def test_bakes_and_saves(build, tmp_path):
     assert proc.stderr.count("\n") == 1 and proc.stderr.endswith("\n"), proc.stderr
     assert "\r" in proc.stderr and "100.0%" in proc.stderr
     assert f"{saved}" in proc.stdout and "Done" in proc.stdout
+    # the plan first (before the solve), then after it with what each decision cost
+    out = proc.stdout.splitlines()
+    assert out[0] == "Plan before the bake:" and out[1].startswith("  occlusion: ")
+    assert "Plan (what each decision cost or saved):" in out
     out_dir = tmp_path / "lit box_radiosity"
     assert (out_dir / "lit box_report.txt").read_text().startswith(f"input: {src}")
     assert not (out_dir / "lit box.blend").exists(), "--save-blend replaces the default location"

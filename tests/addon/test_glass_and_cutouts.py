@@ -66,7 +66,7 @@ def test_glass_and_cut_outs_let_the_sky_in(build):
     clear, window, report = _bake_floor(build, _glass())
     # the pane filters the light but gets no result of its own, and the report says why, once
     assert "Radiosity" not in window.data.color_attributes
-    notes = [line for line in report.lines if "let light through" in line]
+    notes = [line for line in report.lines if "let light through" in line and not line.startswith("  ")]  # not the plan
     assert len(notes) == 1 and "'Glass'" in notes[0] and "'Window'" in notes[0] and "Bake Glass" in notes[0]
     half, _, _ = _bake_floor(build, _cut_out(0.5))
     tinted, _, _ = _bake_floor(build, _glass((0.8, 0.5, 0.2)))

@@ -79,6 +79,16 @@ def test_light_stages_run_only_when_present():
     r2 = rc.solve(s, rc.Settings.preset("draft"))
     assert r2.plan.needs["point_lights"]
     assert r2.stats["emitted"].sum() > r.stats["emitted"].sum()
+    # a lamp inside a convex room: nothing can block it, so its light needs no shadow ray either
+    # (it cast one per element and per evaluated point before), and forcing occlusion changes nothing
+    assert not r2.plan.needs["occlusion"] and r2.stats["rays"] == 0
+    pts = np.array([[0.5, 0.5, 0.0], [0.2, 0.7, 0.0], [0.9, 0.1, 0.0]])
+    faces = [f for f in range(s.face_count) if np.allclose(r2._model.disc.e_normal[r2._model.disc.e_face == f][0],
+                                                              [0, 0, 1], atol=1e-9)]
+    forced = rc.solve(s, rc.Settings.preset("draft", force={"occlusion"}))
+    assert forced.stats["rays"] > 0
+    assert np.allclose(r2.radiance_at(pts, faces[0]), forced.radiance_at(pts, faces[0]), rtol=0.01)
+    assert r2._model.caster.rays == 0
 
 
 def test_plan_lines_read_like_the_panel():
