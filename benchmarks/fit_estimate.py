@@ -16,11 +16,13 @@ sources added in quadrature, each with the power of its setting that its physics
 Time (solve seconds), from counts the solver knows before it starts:
 
     t = P (t_patch + t_pixel R^2 [occluded]) + t_direct E L n_direct [occluded] + t_pair E P [convex]
-        + t_refine K P
+        + refinement (estimate.refinement_seconds: measured constants, subtracted before the fit)
 
   P patches, E elements, L emitting patches, R hemi-cube resolution; [occluded] only when the plan
   casts rays, [convex] only when it does not (a convex room gets exact factors for every element and
-  patch, and no rays).
+  patch, and no rays). Contact refinement's gather (K children, each from every patch) has its own
+  constants measured on two scenes (estimate.py): every study row with contact refinement has one
+  scene's counts, where a fit cannot tell its two terms apart.
 
 Both are least squares on relative residuals with non-negative coefficients. Writes
 benchmarks/results/estimate_fit.md; the coefficients printed go into radiosity_core/estimate.py."""
@@ -83,24 +85,26 @@ def main():
     c = nnls(X / y[:, None] ** 2, np.ones_like(y))
     pe = np.sqrt(X @ c)
     # time
-    T, t = [], []
+    T, t, t_refine = [], [], []
     # 'ff' (a black room: only the emitter's patches ever shoot) is left out of the time fit: the model
     # assumes every patch shoots, as in any room that reflects
     use = [(r, s) for r, s in use if r["scene"] != "ff"]
     for r, s in use:
         P, E, L, occ, K = counts(r["scene"], s)
-        T.append(estimate.time_terms(P, E, L, occ, s, K))
-        t.append(float(r["solve_s"]))
-    T, t = np.array(T), np.array(t)
+        T.append(estimate.time_terms(P, E, L, occ, s))
+        t_refine.append(estimate.refinement_seconds(P, s, K))
+        t.append(float(r["solve_s"]) - t_refine[-1])
+    T, t, t_refine = np.array(T), np.array(t), np.array(t_refine)
     k = nnls(T / t[:, None], np.ones_like(t))
-    pt = T @ k
+    # compared as solve times: the refinement part added back on both sides
+    t, pt = t + t_refine, T @ k + t_refine
     fe, ft = np.maximum(pe / y, y / pe), np.maximum(pt / t, t / pt)
     L = ["# Fit of radiosity_core/estimate.py to the accuracy/time study", "",
          "`benchmarks/fit_estimate.py` on `benchmarks/results/accuracy_vs_time.csv` (its hemicube rows without "
          "refinement). Models: see the script's docstring.", "",
          f"Error: sqrt of the coefficients (a, b, c, sqrt d) = {', '.join(f'{v:.4g}' for v in np.sqrt(c))}; "
          f"{len(y)} rows, worst factor {fe.max():.2f}, RMS of log(pred / measured) {np.sqrt(np.mean(np.log(pe / y) ** 2)):.3f}.",
-         "", f"Time: (t_patch, t_pixel, t_direct, t_pair, t_refine) = {', '.join(f'{v:.4g}' for v in k)} s; {len(t)} rows, "
+         "", f"Time: (t_patch, t_pixel, t_direct, t_pair) = {', '.join(f'{v:.4g}' for v in k)} s; {len(t)} rows, "
          f"worst factor {ft.max():.2f}, RMS of log(pred / measured) {np.sqrt(np.mean(np.log(pt / t) ** 2)):.3f}.", "",
          "| scene | settings | measured nRMS | predicted | measured solve s | predicted |", "|---|---|---|---|---|---|"]
     ei = {id(r): (yy, p) for (r, _), yy, p in zip(er, y, pe)}

@@ -7,15 +7,20 @@ Cornell box, and every solve gets a time estimate from the counts the solver kno
 Both models are fitted by benchmarks/fit_estimate.py (its docstring has their derivation):
 
     error^2 = (a h)^2 + (b p / R)^2 + (c tol)^2 + d / n_direct
-    seconds = P (t_patch + t_pixel R^2) + t_direct E L n_direct + t_pair E P + t_refine K P
+    seconds = P (t_patch + t_pixel R^2) + t_direct E L n_direct + t_pair E P + refinement
+    refinement = n P t_gather_patch + K P t_gather_pair
 
 h the element size and p the patch size as fractions of the mesh extent, R the hemi-cube
 resolution, tol the tolerance, n_direct the shadow rays per emitting patch; P patches, E elements,
 L emitting patches (the R^2 and direct terms only when the plan casts rays; the E P term, exact
-factors between every element and patch, only when it does not: a convex room); K the children that
-contact refinement will make (known before the solve from the contact lines: refine.contact_children),
-each of which gathers its reflected light from every patch with exact factors. Refinement by the
-light's spread (settings.refine) is not modelled: where it flags is known only after convergence."""
+factors between every element and patch, only when it does not: a convex room). Contact refinement
+(n passes) makes K children (known before the solve from the contact lines: refine.contact_children),
+which gather their reflected light from every patch with exact factors: a numpy call per patch and
+pass, and shadow rays per child and patch in front of it. Its two constants are measured on two
+scenes, not fitted (the study's rows with contact refinement are all one scene's, where the two
+terms cannot be told apart): the Cornell box at draft (366 patches, 832 children, 0.65 s) and the
+furnished interior (1678, 6752, 6.1 s). Refinement by the light's spread (settings.refine) is not
+modelled: where it flags is known only after convergence."""
 from dataclasses import fields
 
 import numpy as np
@@ -26,11 +31,12 @@ import numpy as np
 MEASURED = {"draft": (0.0172, 2.54), "medium": (0.0067, 6.44), "high": (0.0035, 37.1)}
 
 # benchmarks/fit_estimate.py on benchmarks/results/accuracy_vs_time.csv
-# (benchmarks/results/estimate_fit.md: 31 Cornell rows, worst factor 1.60; 43 solve times, worst 1.71;
+# (benchmarks/results/estimate_fit.md: 31 Cornell rows, worst factor 1.60; 43 solve times, worst 1.70;
 # without the contact-refinement term it was 2.02, draft's time underestimated by 1.8x)
 ERROR_COEFFICIENTS = (0.007093, 4.995, 0.5961, 0.0004112)          # a^2, b^2, c^2, d
 ERROR_FIT_FACTOR = 1.60       # the fit's worst measured/predicted ratio over its rows
-TIME_COEFFICIENTS = (0.001454, 1.21e-06, 8.645e-07, 9.615e-07, 4.115e-06)   # t_patch, t_pixel, t_direct, t_pair, t_refine (s)
+TIME_COEFFICIENTS = (0.001524, 1.225e-06, 8.417e-07, 9.316e-07)   # t_patch, t_pixel, t_direct, t_pair (s)
+GATHER_COEFFICIENTS = (1.5e-3, 3.1e-7)   # t_gather_patch, t_gather_pair (s): measured, see above
 
 
 def preset_of(settings):
@@ -86,11 +92,19 @@ def expected_error(settings, scene=None):
     return float(np.sqrt(np.dot(terms, ERROR_COEFFICIENTS)))
 
 
-def time_terms(patches, elements, emitter_patches, occluded, settings, children=0):
+def time_terms(patches, elements, emitter_patches, occluded, settings):
     R2 = settings.hemicube_resolution ** 2 if settings.method == "hemicube" else 0
     return [patches, patches * R2 * occluded,
             elements * emitter_patches * settings.direct_shadow_samples * occluded,
-            elements * patches * (not occluded), children * patches]
+            elements * patches * (not occluded)]
+
+
+def refinement_seconds(patches, settings, children):
+    """Estimated time (s) of contact refinement's gather: `children` elements made in
+    settings.contact_refine passes."""
+    if not children:
+        return 0.0
+    return float(np.dot([settings.contact_refine * patches, children * patches], GATHER_COEFFICIENTS))
 
 
 def seconds(patches, settings, elements=None, emitter_patches=1, occluded=True, children=0):
@@ -98,5 +112,5 @@ def seconds(patches, settings, elements=None, emitter_patches=1, occluded=True, 
     elements contact refinement will make."""
     if elements is None:
         elements = patches * settings.elements_per_patch ** 2
-    return float(np.dot(time_terms(patches, elements, emitter_patches, occluded, settings, children),
-                        TIME_COEFFICIENTS))
+    return float(np.dot(time_terms(patches, elements, emitter_patches, occluded, settings), TIME_COEFFICIENTS)) \
+        + refinement_seconds(patches, settings, children)
