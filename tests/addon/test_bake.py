@@ -70,12 +70,11 @@ def test_the_plan_is_shown_before_and_after_the_bake(build):
         if ob.name in ("Patch", "Bulb"):
             bpy.data.objects.remove(ob)
     build.light("Bulb", "POINT", location=(2.0, 2.0, 1.5), energy=150.0)
-    report = bake.run_bake(scene, quality="draft", on_plan=lambda lines: printed.extend(lines))
+    printed = []
+    report = bake.run_bake(scene, quality="draft", on_plan=printed.extend)
+    assert printed[0] == "Plan before the bake:" and printed[1].startswith("  occlusion: off - convex")
     assert report.stats["rays"] == 0
     assert any(line.startswith("  occlusion: off - ") and "[no ray cast" in line for line in report.lines)
-
-
-printed = []
 
 
 def _floor_value(build, ob, point, attr="Radiosity"):
