@@ -378,8 +378,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{PROG}: error: unexpected {type(ex).__name__}: {detail} "
               f"(RADIOSITY_BAKE_DEBUG=1 shows the traceback)", file=sys.stderr, flush=True)
         return 1
-    for line in summary:
-        print(line, flush=True)
+    _print_lines(summary)
     return 0
 
 

@@ -75,11 +75,10 @@ class Row:
 
 
 class FormFactors:
-    def __init__(self, model, occlusion):
+    def __init__(self, model):
         self.m = model
         self.d = model.disc
         self.s = model.settings
-        self.occlusion = occlusion
         d = self.d
         self._samples = {}
         self._grid = None
@@ -98,6 +97,11 @@ class FormFactors:
         bounds = np.searchsorted(d.e_patch[order], np.arange(P + 1))
         self.members = [order[bounds[k]:bounds[k + 1]] for k in range(P)]   # each patch's elements
         self.senders = [e[self.area[e] > 0] for e in self.members]          # ... that are not buried
+
+    @property
+    def occlusion(self):
+        """The plan's: can anything shadow anything (model.occlusion, set by the solver)?"""
+        return self.m.occlusion
 
     # -- exact receiver-side factors ---------------------------------------------------------------
     def samples(self, j, direct, n=None):
@@ -207,9 +211,9 @@ class FormFactors:
         return ids[front & (self.d.e_patch[ids] != j)]
 
     # -- rows ----------------------------------------------------------------------------------------
-    def row(self, j, all_exact=False, coarse=False, penumbra=None):
+    def row(self, j, all_exact=False, coarse=False, penumbra=False):
         """Patch j's row. all_exact: every receiver gets its exact factor, with the direct light's
-        shadow rays (direct_shadow_samples) when `penumbra` (default: all_exact), else shadow_samples."""
+        shadow rays (direct_shadow_samples) when `penumbra`, else shadow_samples."""
         if self.p_area[j] <= 0:
             return Row(np.zeros(0, np.int32), np.zeros(0, np.float32), 0.0, 0)
         method = self.s.method
@@ -217,7 +221,7 @@ class FormFactors:
             return self._analytic_row(j)
         if method == "raytrace" or all_exact:
             # every receiver gets its exact factor: no hemi-cube, so no aliasing of small sources
-            return self._exact_row(j, self._in_front(j, self.alive), direct=all_exact if penumbra is None else penumbra)
+            return self._exact_row(j, self._in_front(j, self.alive), direct=penumbra)
         if method == "montecarlo":
             return self._montecarlo_row(j)
         return self._hemicube_row(j, coarse)

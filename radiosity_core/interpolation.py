@@ -234,8 +234,8 @@ def _contact_sides(d, ce, corner):
         on_line[idx] = True
         c = d.e_centroid[ce[idx]]
         t = (c - a) @ (b - a) / max((b - a) @ (b - a), 1e-300)
-        idx, c = idx[(t > 0) & (t < 1)], c[(t > 0) & (t < 1)]
-        idx, c = idx[used[idx] < LINE_SLOTS], c[used[idx] < LINE_SLOTS]
+        keep = (t > 0) & (t < 1) & (used[idx] < LINE_SLOTS)
+        idx, c = idx[keep], c[keep]
         slots[idx, used[idx]] = np.where((c - a) @ n > 0, l + 1, -(l + 1))
         used[idx] += 1
     return slots, on_line

@@ -126,7 +126,7 @@ def _refine_once(solver, scene, backend, by_light=True, at_contacts=False):
         return flagged[:0]
     if solver.occlusion:
         m1.classify_buried()
-    ff1 = FormFactors(m1, solver.occlusion)
+    ff1 = FormFactors(m1)
     E1, nb = len(d1.e_area), solver.bands
     # each new element's parent: the old element under its centroid, same face and side
     parent = np.full(E1, -1)

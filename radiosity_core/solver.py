@@ -42,11 +42,11 @@ class Solver:
         self.model = m = Model(scene, s, backend)
         d = m.disc
         self.plan = analyze_model(m, s)
-        self.occlusion = m.occlusion = self.plan.needs["occlusion"]
+        m.occlusion = self.plan.needs["occlusion"]
         self.buried = (0, 0)
         if self.occlusion:
             self.buried = m.classify_buried()
-        self.ff = FormFactors(m, self.occlusion)
+        self.ff = FormFactors(m)
         E, P = len(d.e_area), len(d.p_area)
         self.area = self.ff.area
         # a grey scene is solved in one band and broadcast to three (the plan's 'color')
@@ -110,6 +110,11 @@ class Solver:
 
     # -- bookkeeping ---------------------------------------------------------------------------------
     @property
+    def occlusion(self):
+        """The plan's 'occlusion', kept by the model (lights and form factors read it there)."""
+        return self.model.occlusion
+
+    @property
     def tau(self):
         """Transmittance of each element in the solved bands (the model's, also after refinement)."""
         return self.model.tau[:, :self.bands]
@@ -134,7 +139,7 @@ class Solver:
         for c in range(self.bands):
             self.p_unsent[:, c] += np.bincount(pid, weights=refl[:, c], minlength=P)
 
-    def _row(self, j, all_exact=False, coarse=False, penumbra=None):
+    def _row(self, j, all_exact=False, coarse=False, penumbra=False):
         row = self.cache.get(j)
         if row is not None:
             self.cache.move_to_end(j)
