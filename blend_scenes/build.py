@@ -27,8 +27,7 @@ import sys
 import bpy
 
 HERE = os.path.dirname(os.path.abspath(__file__))
-REPO = os.path.dirname(HERE)
-DEFAULT_CORNELL_JSON = os.path.join(os.path.dirname(REPO), "shared", "references", "cornell_box.json")
+DEFAULT_CORNELL_JSON = os.path.join(HERE, "data", "cornell_box.json")  # the published data: data/README.md
 SCENES = ("cornell_box", "ray_rad_room", "interior")
 
 
@@ -488,7 +487,7 @@ def main(argv):
                         help="scenes to build (default: all): " + ", ".join(SCENES))
     parser.add_argument("--output", default=HERE, help="folder for the .blend files (default: blend_scenes/)")
     parser.add_argument("--cornell-json", default=DEFAULT_CORNELL_JSON,
-                        help="the published Cornell box data (default: ../shared/references/cornell_box.json)")
+                        help="the published Cornell box data (default: blend_scenes/data/cornell_box.json)")
     parser.add_argument("--any-version", action="store_true",
                         help="allow writing into blend_scenes/ with a bpy other than 4.2 LTS")
     args = parser.parse_args(argv)

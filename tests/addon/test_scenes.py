@@ -16,7 +16,7 @@ from mathutils import Vector
 REPO = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 SCENES_DIR = os.path.join(REPO, "blend_scenes")
 BUILD = os.path.join(SCENES_DIR, "build.py")
-CORNELL_JSON = os.path.join(os.path.dirname(REPO), "shared", "references", "cornell_box.json")
+CORNELL_JSON = os.path.join(SCENES_DIR, "data", "cornell_box.json")  # blend_scenes/data/README.md
 NAMES = ("cornell_box", "ray_rad_room", "interior")
 MM = 1e-4  # 0.1 mm in metres
 
