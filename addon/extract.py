@@ -2,7 +2,7 @@
 
 Reads the evaluated depsgraph (modifiers applied, world transforms, collection and geometry-node
 instances; hidden and excluded objects are not in it), converts materials, lights and the world
-to the core's radiometric units (DESIGN.md, "Units and conventions") and decides per mesh whether
+to the core's radiometric units (docs/conventions.md) and decides per mesh whether
 it is one- or two-sided. Nothing here writes to Blender data.
 """
 from dataclasses import dataclass, field

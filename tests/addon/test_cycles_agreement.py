@@ -1,5 +1,5 @@
 """Our bake against Cycles' own diffuse bake of the same scene, inside the same bpy: every light type
-and an emissive mesh give the same outgoing radiance on a floor (DESIGN.md: a baked result matches a
+and an emissive mesh give the same outgoing radiance on a floor (docs/conventions.md: a baked result matches a
 Cycles render). Cycles' bake of direct light on an open plane needs few samples to be nearly exact."""
 import math
 

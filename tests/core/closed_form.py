@@ -1,7 +1,7 @@
-"""Closed-form references (REFERENCES.md section 1) and small scene builders for tests/core.
+"""Closed-form references (docs/references.md section 1) and small scene builders for tests/core.
 
 Written here from the formulas, independently of radiosity_core (the solver's own lambert.py is
-not used as a reference). Checked against the reference table of REFERENCES.md 1 in
+not used as a reference). Checked against the reference table of docs/references.md 1 in
 test_formfactors_closed_form.py::test_reference_formulas_reproduce_the_published_table."""
 import math
 

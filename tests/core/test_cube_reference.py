@@ -1,18 +1,18 @@
 """Closed unit cube, ceiling emitting exitance 1, uniform rho on all six faces, against the
-mesh-converged face averages of REFERENCES.md 2.3 (exitance B; radiance = B / pi). Not the 6x6
+mesh-converged face averages of docs/references.md 2.3 (exitance B; radiance = B / pi). Not the 6x6
 one-patch-per-face numbers, which differ from the continuous solution by up to 5.8 %.
 
-Tolerance 1 %: the draft mesh is 10 x 10 elements per face, and the exact n = 8 mesh of
-REFERENCES 2.3 is still 0.05-0.3 % from converged; a row-sum error delta = 1e-3 adds up to
-rho delta / (1 - rho) = 0.9 % at rho 0.9. Measured on draft (2026-12-13): default path <= 0.25 %,
-forced occlusion <= 0.57 % (rho 0.9). The 6x6 answers must be rejected (checked below)."""
+Tolerance 1 %: the draft mesh is 10 x 10 elements per face, and exact meshes of
+docs/references.md 2.3 are still 0.06-0.36 % (n = 4) and 0.02-0.09 % (n = 8) from converged; a
+row-sum error delta = 1e-3 adds up to rho delta / (1 - rho) = 0.9 % at rho 0.9. Measured on draft
+(2026-12-13): default path <= 0.25 %, forced occlusion <= 0.57 % (rho 0.9). The 6x6 answers must be rejected (checked below)."""
 import numpy as np
 import pytest
 
 import radiosity_core as rc
 from radiosity_core.scenes import unit_cube
 
-# rho: (emitter, opposite, side) exitance, extrapolated 16/32/64 (REFERENCES 2.3)
+# rho: (emitter, opposite, side) exitance, extrapolated 16/32/64 (docs/references.md 2.3)
 CONVERGED = {0.5: (1.1043620, 0.1712160, 0.1811055), 0.9: (2.4193721, 1.4878854, 1.5231854)}
 SIX_BY_SIX = {0.5: (1.0909090981, 0.1817458261, 0.1818362689), 0.9: (2.3728813748, 1.5253105511, 1.5254520185)}
 TOL = 0.01

@@ -1,4 +1,4 @@
-"""Closed-form form factors through rc.solve (REFERENCES.md 1).
+"""Closed-form form factors through rc.solve (docs/references.md 1).
 
 A receiver of reflectance rho facing a one-sided emitter of radiance Le (the emitter black, so there
 is no interreflection) has face radiance rho * Le * F_{r->e}, F taken from the receiver. Where the
@@ -34,7 +34,7 @@ def receiver_factor(receiver, emitter, preset="draft", force=frozenset(), rho=RH
 
 
 def test_reference_formulas_reproduce_the_published_table():
-    # REFERENCES.md 1, "Reference values" (10 digits): guards the test's own closed forms
+    # docs/references.md 1, "Values the tests assert" (10 digits): guards the test's own closed forms
     assert f_parallel(1, 1, 1) == pytest.approx(0.1998248957, abs=1e-10)
     assert f_parallel(1, 1, 0.5) == pytest.approx(0.4152532836, abs=1e-10)
     assert f_parallel(1, 1, 2) == pytest.approx(0.0685895888, abs=1e-10)

@@ -1,4 +1,4 @@
-"""The furnace identities in a closed room (REFERENCES.md 2.1), on the default path (a convex room:
+"""The furnace identities in a closed room (docs/references.md 2.1), on the default path (a convex room:
 analytic factors) and on the hemi-cube path forced with Settings(force={'occlusion'}).
 
 * Uniform rho and emission everywhere: every face (and element) has radiance Le / (1 - rho).
@@ -6,7 +6,7 @@ analytic factors) and on the hemi-cube path forced with Settings(force={'occlusi
   needs closure (form-factor rows summing to 1).
 
 Tolerance: a row-sum error delta becomes a relative furnace error of rho delta / (1 - rho)
-(REFERENCES 2.1). The hemi-cube's delta factors are normalised to sum exactly 1 and rows are rescaled
+(docs/references.md 2.1). The hemi-cube's delta factors are normalised to sum exactly 1 and rows are rescaled
 to closure, so delta should be float32-small; we allow delta = 1e-3 (0.1 % at rho 0.5, 0.9 % at rho 0.9).
 Measured on draft (2026-12-13, e4ca427): face errors <= 0.08 % (rho 0.5), <= 0.13 % (rho 0.9), the
 same on both paths; elements <= 0.34 % / 0.64 %.

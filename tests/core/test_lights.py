@@ -1,4 +1,4 @@
-"""Lights of the core API against their closed forms (DESIGN.md, Cycles' conventions), on open
+"""Lights of the core API against their closed forms (docs/conventions.md, Cycles' conventions), on open
 scenes (a single floor quad of reflectance rho: nothing to interreflect, so the result is pure
 direct light):
 

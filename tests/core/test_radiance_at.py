@@ -1,7 +1,7 @@
 """radiance_at on a floor under a square one-sided emitter (open scene).
 
 With a black emitter there is no interreflection, so the floor's radiance is exactly
-rho Le F(point -> square), F from the corner formula of REFERENCES 1(c) (four signed corner pieces).
+rho Le F(point -> square), F from the corner formula of docs/references.md 1(c) (four signed corner pieces).
 With a reflecting emitter the floor also gets indirect light, interpolated over elements, which
 must be smooth: no jump between neighbouring points larger than the field's own slope.
 

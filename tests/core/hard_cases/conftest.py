@@ -127,7 +127,7 @@ def element_size(length, mesh_extent, preset, **overrides):
     return length / n
 
 
-# -- closed forms (REFERENCES.md section 1): tests/core/closed_form.py, under the catalog's names ----------
+# -- closed forms (docs/references.md section 1): tests/core/closed_form.py, under the catalog's names ----------
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 from closed_form import f_corner as ff_point_rect_corner  # noqa: E402
 from closed_form import f_parallel as ff_parallel  # noqa: E402

@@ -1,13 +1,13 @@
 """Catalog item 1: reflectance near 1. A closed unit cube, faces inward, as
 * a uniform furnace: every face emits radiance 1 and reflects rho, so every element's radiance is
-  exactly 1/(1-rho) (REFERENCES 2.1);
+  exactly 1/(1-rho) (docs/references.md 2.1);
 * a white furnace: face i reflects rho_i (from 0.3 to rho) and emits 1-rho_i, so every element's
   radiance is exactly 1, whatever the geometry (it needs only closure).
 rho = 0.9, 0.95, 0.99. Every element within 1 % of the exact value, finite and non-negative. Two
 paths: 'analytic' (the lone cube is convex: exact factors, no rays) and 'occlusion' (ray casting
 forced, the path every furnished room takes).
 Cost: shots are recorded against ln(tol)/ln(rho), the sweeps a Jacobi or shooting solve needs
-(REFERENCES 2.3), and must stay within patches x ln(tol)/ln(rho) (bounded time). The solver's
+(docs/references.md 2.3), and must stay within patches x ln(tol)/ln(rho) (bounded time). The solver's
 acceleration for rho near 1 (Settings.accelerate: extrapolating the geometric tail; 'overshoot' in
 earlier versions) must not change the converged answer (within 1 %)."""
 import dataclasses

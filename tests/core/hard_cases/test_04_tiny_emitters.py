@@ -2,7 +2,7 @@
 (1 mm below it, facing down) of 1e-2, 1e-4 and 1e-6 of the ceiling's area, all with the same flux.
 * Black room, grey floor (only the floor reflects, and a plane cannot see itself): the floor's
   radiance is exactly rho/pi x the direct irradiance, which Lambert's formula gives in closed form
-  (REFERENCES 1c). Solved elements (radiance at their centroids) and radiance_at must match it
+  (docs/references.md 1(c)). Solved elements (radiance at their centroids) and radiance_at must match it
   within 2 % at every method.
 * White room (rho 0.5): the floor's radiance away from the source (radial distance > 0.5 m) is the
   same for the three sizes within 2 %, at every method (a receiver-side method is where a small

@@ -2,7 +2,7 @@
 gap of 1 % of their size (C-11), perpendicular sharing an edge (a corner, C-14), and perpendicular
 with a 1 % gap at the corner (C-14 configuration algebra). The first square emits (rho 0), the
 second reflects (rho 0.5), nothing else: the receiver's radiance gives the solver's form factor
-F12 = A2 L2 / (rho2 Le A1), which must be within 2 % of the closed form (REFERENCES 1a, 1b).
+F12 = A2 L2 / (rho2 Le A1), which must be within 2 % of the closed form (docs/references.md 1(a), 1(b)).
 
 Modes: 'analytic' (the solver sees a convex arrangement: no rays), 'exact' (occlusion forced:
 receiver-side Lambert factors with shadow rays, the emitters' default), and the shooting rows of
@@ -49,7 +49,7 @@ def plates(config):
 
 
 def test_closed_forms_match_references():
-    """The closed forms of conftest against REFERENCES.md's table (every test here rests on them)."""
+    """The closed forms of conftest against docs/references.md's table (every test here rests on them)."""
     from conftest import ff_point_rect, ff_point_rect_corner
     assert abs(ff_parallel(1, 1, 1) - 0.1998248957) < 1e-9
     assert abs(ff_parallel(1, 1, 0.1) - 0.8269945224) < 1e-9
@@ -63,7 +63,7 @@ def test_closed_forms_match_references():
 CASES = [(p, c, m) for p in PRESETS_CHEAP for c in CONFIGS for m in MODES
          if p != "high" or (c != "parallel_gap_1pc" and m in ("analytic", "exact", "hemicube"))]   # high: cheap ones
 # measured at commit bd57f49: the hemi-cube row is rescaled to the hit fraction seen from the patch
-# centre, which carries the centre-point proximity bias (REFERENCES 5.1) at a 1 % gap
+# centre, which carries the centre-point proximity bias (docs/references.md 5.1) at a 1 % gap
 # fixed by the far-only closure correction (f the far receivers absorb the near-field correction):
 # was +2.13 % (medium) / +2.07 % (high) on the hemi-cube row
 KNOWN = {}
