@@ -31,6 +31,7 @@ _CHILD = os.path.abspath(xatlas_child.__file__)
 _lock = threading.Lock()
 _process = None
 crashes = 0                 # children lost so far in this process (tests and reports read it)
+lost = []                   # (pid, exit status) of each child lost, in order: which one died, and how
 
 
 def _python():
@@ -103,10 +104,18 @@ def _in_process(meshes, pack):
     return xatlas_child.generate({"meshes": meshes, "pack": pack}, _kept_in_process)
 
 
+def _lose():
+    """Count the current child as lost (it died, or hung and was killed) and forget it."""
+    global _process, crashes
+    crashes += 1
+    lost.append((_process.pid, _process.wait()))
+    _process = None
+
+
 def generate(meshes, pack):
     """One xatlas atlas of `meshes` with PackOptions attributes `pack` (a dict), computed in the
     child process. Raises RadiosityError if xatlas fails or its child keeps crashing."""
-    global _process, crashes
+    global _process
     meshes = list(meshes)
     payload = pickle.dumps({"meshes": meshes, "pack": dict(pack)}, protocol=pickle.HIGHEST_PROTOCOL)
     # generous: a million triangles take about a minute on one core
@@ -114,8 +123,7 @@ def generate(meshes, pack):
     with _lock:
         for attempt in range(ATTEMPTS):
             if _process is not None and _process.poll() is not None:
-                crashes += 1                # died while idle
-                _process = None
+                _lose()                     # died while idle
             if _process is None:
                 _process = _start()
                 if _process is None:
@@ -127,8 +135,7 @@ def generate(meshes, pack):
                     _process = None
                 break
             code = _process.wait()
-            _process = None
-            crashes += 1
+            _lose()
         else:
             raise RadiosityError(f"xatlas crashed or hung {ATTEMPTS} times in a row while packing the "
                                  f"lightmap UVs (last exit status {code}); the scene was left as it was")
