@@ -26,22 +26,27 @@ class Plan:
 
 def _occlusion(model):
     """Can any surface hide another from a third? Not when every vertex lies on or in front of every
-    face's plane (a convex room with nothing inside, two facing plates) and every light is inside."""
+    face's plane (a convex room with nothing inside, two facing plates) and every light is inside.
+    Faces that share a plane are tested once, and the test stops at the first plane with anything
+    behind it, so a real scene answers from its first planes (never forming faces x vertices)."""
     d = model.disc
     V = np.unique(d.e_verts.reshape(-1, 3).round(12), axis=0)
     fronts = np.flatnonzero(d.e_side > 0)
     _, first = np.unique(d.e_face[fronts], return_index=True)
     idx = fronts[first]
     P, N = d.e_centroid[idx], d.e_normal[idx]
+    offset = np.einsum("ij,ij->i", P, N)
+    _, plane = np.unique(np.round(np.column_stack([N, offset]) * 1e7).astype(np.int64), axis=0, return_index=True)
     extra = [L["position"] for L in model.lights["point"]]
     pts = np.vstack([V] + ([np.array(extra)] if extra else []))
     tol = 1e-7
-    behind_faces = 0
-    for s in range(0, len(idx), 256):
-        dist = np.einsum("fvc,fc->fv", pts[None, :, :] - P[s:s + 256, None, :], N[s:s + 256])
-        behind_faces += int(np.any(dist < -tol, axis=1).sum())
-    if behind_faces:
-        return True, f"{behind_faces} of {len(idx)} faces have geometry behind them: surfaces can shadow each other"
+    # planes in chunks whose product with the points stays ~4M entries
+    step = max(1, (1 << 22) // max(len(pts), 1))
+    for s in range(0, len(plane), step):
+        k = plane[s:s + step]
+        if np.any(pts @ N[k].T - offset[k][None, :] < -tol):
+            return True, (f"{len(idx)} faces do not form a convex arrangement (some have geometry behind "
+                          "them): surfaces can shadow each other")
     if model.lights["sun"] or np.any(model.sky > 0):
         return True, "sun or sky light enters from outside and other surfaces can block it"
     return False, f"convex arrangement of {len(idx)} faces with nothing inside: every surface sees every other"

@@ -7,6 +7,8 @@ buried-point test marks dead, and the elements beside it see the full light: no 
 object, no dark or bright halo just outside it, no light bleeding through a thin wall."""
 import numpy as np
 
+from .grid import overlapping_boxes
+
 TOL = 1e-7   # in the normalised frame (scene extent 1)
 
 
@@ -104,37 +106,36 @@ def hide_coplanar(faces, emits):
     p0 = np.array([f["polys"][0][0] for f in faces])
     emits = np.asarray(emits, bool)
     hidden = []
-    for s in range(0, len(faces), 512):
-        sl = slice(s, s + 512)
-        pair = np.all((lo[sl, None] <= hi[None]) & (hi[sl, None] >= lo[None]), axis=2)
-        pair &= obj[sl, None] != obj[None]
-        pair &= nrm[sl] @ nrm.T > 1 - 1e-6                                  # same plane orientation
-        pair &= np.abs(np.einsum("ck,tk->tc", p0, nrm[sl]) - np.sum(p0[sl] * nrm[sl], axis=1)[:, None]) <= TOL
-        on_top = (emits[None] & ~emits[sl, None]) | ((emits[None] == emits[sl, None]) & (area[None] < area[sl, None] * (1 - 1e-9)))
-        rows, cols = np.nonzero(pair & on_top)
-        for ti, ci in zip(rows, cols):
-            t, c = faces[s + ti], faces[ci]
-            n = t["normal"]
-            changed = False
-            for cpoly in c["polys"]:
-                # cut along each edge of the covering polygon, longest first (an order of their
-                # geometry, not of the vertex list, and one that turns with the scene), then drop
-                # the pieces inside it
-                k = len(cpoly)
-                length = np.round(np.linalg.norm(np.roll(cpoly, -1, axis=0) - cpoly, axis=1) * 1e9)
-                for i in np.lexsort((np.arange(k), -length)):
-                    a, b = cpoly[i], cpoly[(i + 1) % k]
-                    m = np.cross(n, b - a)
-                    m = m / max(np.linalg.norm(m), 1e-300)
-                    new = []
-                    for poly in t["polys"]:
-                        new.extend(split(poly, m, a) if _segment_meets(poly, n, a, b) else [poly])
-                    t["polys"] = new
-                keep = [p for p in t["polys"] if not _inside(p.mean(axis=0), cpoly, n)]
-                changed |= len(keep) < len(t["polys"])
-                t["polys"] = keep
-            if changed:
-                hidden.append((t["face"], c["face"]))
+    rows, cols = overlapping_boxes(lo, hi)
+    if rows.size:
+        ok = obj[rows] != obj[cols]
+        ok &= np.einsum("ij,ij->i", nrm[rows], nrm[cols]) > 1 - 1e-6          # same plane orientation
+        ok &= np.abs(np.einsum("ij,ij->i", p0[cols], nrm[rows]) - np.einsum("ij,ij->i", p0[rows], nrm[rows])) <= TOL
+        ok &= (emits[cols] & ~emits[rows]) | ((emits[cols] == emits[rows]) & (area[cols] < area[rows] * (1 - 1e-9)))
+        rows, cols = rows[ok], cols[ok]
+    for ti, ci in zip(rows, cols):
+        t, c = faces[ti], faces[ci]
+        n = t["normal"]
+        changed = False
+        for cpoly in c["polys"]:
+            # cut along each edge of the covering polygon, longest first (an order of their
+            # geometry, not of the vertex list, and one that turns with the scene), then drop
+            # the pieces inside it
+            k = len(cpoly)
+            length = np.round(np.linalg.norm(np.roll(cpoly, -1, axis=0) - cpoly, axis=1) * 1e9)
+            for i in np.lexsort((np.arange(k), -length)):
+                a, b = cpoly[i], cpoly[(i + 1) % k]
+                m = np.cross(n, b - a)
+                m = m / max(np.linalg.norm(m), 1e-300)
+                new = []
+                for poly in t["polys"]:
+                    new.extend(split(poly, m, a) if _segment_meets(poly, n, a, b) else [poly])
+                t["polys"] = new
+            keep = [p for p in t["polys"] if not _inside(p.mean(axis=0), cpoly, n)]
+            changed |= len(keep) < len(t["polys"])
+            t["polys"] = keep
+        if changed:
+            hidden.append((t["face"], c["face"]))
     return hidden
 
 
@@ -154,35 +155,36 @@ def cut_faces(faces):
     original = [list(f["polys"]) for f in faces]
     for f in faces:
         f["contact_lines"] = []
-    for s in range(0, len(faces), 512):
-        sl = slice(s, s + 512)
-        overlap = np.all((lo[sl, None] <= hi[None]) & (hi[sl, None] >= lo[None]), axis=2)
-        overlap &= mesh[sl, None] != mesh[None]
-        overlap &= np.abs(nrm[sl] @ nrm.T) < 1 - 1e-6
-        rows, cols = np.nonzero(overlap)
+    rows, cols = overlapping_boxes(lo, hi)
+    if rows.size:
+        ok = (mesh[rows] != mesh[cols]) & (np.abs(np.einsum("ij,ij->i", nrm[rows], nrm[cols])) < 1 - 1e-6)
+        rows, cols = rows[ok], cols[ok]
+    if rows.size:
         # cutters in an order of their own geometry, not of their index: the pieces of a face
         # must not depend on the order in which faces were added
-        key = np.round(np.array([np.vstack(faces[c]["polys"]).mean(axis=0) for c in cols]).reshape(-1, 3) * 1e9)
-        order = np.lexsort((key[:, 2], key[:, 1], key[:, 0], rows)) if len(rows) else np.zeros(0, int)
-        for ti, ci in zip(rows[order], cols[order]):
-            t, c = faces[s + ti], faces[ci]
-            n_t, p_t = t["normal"], t["polys"][0][0]
-            n_c, p_c = c["normal"], c["polys"][0][0]
-            for cpoly in c["polys"]:
-                seg = _trace(cpoly, n_t, p_t)
-                if seg is None:
-                    continue
-                # on the face's own interior (not on its border), even where an earlier cut already
-                # runs along it
-                if any(_segment_meets(poly, n_t, *seg) for poly in original[s + ti]):
-                    t["contact_lines"].append((seg[0], seg[1], n_c))
-                new = []
-                for poly in t["polys"]:
-                    if _segment_meets(poly, n_t, *seg):
-                        parts = split(poly, n_c, cpoly[0])
-                        cuts += len(parts) - 1
-                        new.extend(parts)
-                    else:
-                        new.append(poly)
-                t["polys"] = new
+        mean = np.array([np.vstack(f["polys"]).mean(axis=0) for f in faces])
+        key = np.round(mean[cols] * 1e9)
+        order = np.lexsort((key[:, 2], key[:, 1], key[:, 0], rows))
+        rows, cols = rows[order], cols[order]
+    for ti, ci in zip(rows, cols):
+        t, c = faces[ti], faces[ci]
+        n_t, p_t = t["normal"], t["polys"][0][0]
+        n_c, p_c = c["normal"], c["polys"][0][0]
+        for cpoly in c["polys"]:
+            seg = _trace(cpoly, n_t, p_t)
+            if seg is None:
+                continue
+            # on the face's own interior (not on its border), even where an earlier cut already
+            # runs along it
+            if any(_segment_meets(poly, n_t, *seg) for poly in original[ti]):
+                t["contact_lines"].append((seg[0], seg[1], n_c))
+            new = []
+            for poly in t["polys"]:
+                if _segment_meets(poly, n_t, *seg):
+                    parts = split(poly, n_c, cpoly[0])
+                    cuts += len(parts) - 1
+                    new.extend(parts)
+                else:
+                    new.append(poly)
+            t["polys"] = new
     return cuts

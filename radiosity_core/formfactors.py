@@ -97,6 +97,26 @@ class FormFactors:
         bounds = np.searchsorted(d.e_patch[order], np.arange(P + 1))
         self.members = [order[bounds[k]:bounds[k + 1]] for k in range(P)]   # each patch's elements
         self.senders = [e[self.area[e] > 0] for e in self.members]          # ... that are not buried
+        # a patch of several pieces (a tessellated surface, mesh._clusters) may be curved: its
+        # centroid can lie off it, inside the object, so it shoots from its free element nearest there
+        self.multi = d.p_multi if d.p_multi is not None else np.zeros(P, bool)
+        for j in np.flatnonzero(self.multi):
+            e = self.senders[j]
+            if e.size:
+                k = e[np.argmin(np.sum((model.rep[e] - self.p_origin[j]) ** 2, axis=1))]
+                self.p_origin[j] = model.rep[k]
+
+    def on_patch(self, j, pts):
+        """Points of patch j's polygon, moved onto the patch itself where it is several pieces: each
+        to the nearest free element's point (its polygon is then a rectangle in its mean plane)."""
+        if not self.multi[j]:
+            return pts
+        e = self.senders[j]
+        if not e.size:
+            return pts
+        rep = self.m.rep[e]
+        near = np.argmin(((pts[:, None, :] - rep[None, :, :]) ** 2).sum(axis=2), axis=1)
+        return rep[near]
 
     @property
     def occlusion(self):
@@ -117,7 +137,7 @@ class FormFactors:
             # the lattice turned a little: on regular geometry, a ray from an element's centre to a
             # cell centre of the patch would run in a grid plane and through another object's
             # element edges, where a hit or a miss is decided by rounding (so by units and position)
-            S = sampling.polygon_points(d.p_verts[j:j + 1], d.p_nv[j:j + 1], k, turn=SHADOW_TURN)[0]
+            S = self.on_patch(j, sampling.polygon_points(d.p_verts[j:j + 1], d.p_nv[j:j + 1], k, turn=SHADOW_TURN)[0])
             S = S + self.m.p_eps[j] * d.p_normal[j]
             self._samples[key] = S
         return S
@@ -188,7 +208,7 @@ class FormFactors:
         off = m.p_eps[j] * d.p_normal[j]
         if k <= 1:
             return (self.p_origin[j] + off)[None, :]
-        pts = sampling.polygon_points(d.p_verts[j:j + 1], d.p_nv[j:j + 1], k)[0] + off
+        pts = self.on_patch(j, sampling.polygon_points(d.p_verts[j:j + 1], d.p_nv[j:j + 1], k)[0]) + off
         if self.occlusion:
             pts = pts[~m.buried_points(pts, np.broadcast_to(d.p_normal[j], pts.shape))]
         return pts if len(pts) else (self.p_origin[j] + off)[None, :]

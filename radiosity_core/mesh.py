@@ -61,6 +61,7 @@ class Discretisation:
     skipped_faces: int = 0
     contact_cuts: int = 0
     contact_lines: list = field(default_factory=list)   # (face, a, b, cutter normal): see contact.py
+    p_multi: np.ndarray | None = None   # patches made of several pieces (mesh._clusters)
 
 
 def _sizes(settings, extent_mesh, scale):
@@ -75,40 +76,51 @@ def _sizes(settings, extent_mesh, scale):
 class _Builder:
     def __init__(self):
         self.cols = {k: [] for k in ("verts", "nv", "patch", "face", "side", "material", "mesh", "geom")}
-        self.pcols = {k: [] for k in ("verts", "nv")}
         self.n_elem = 0
-        self.n_patch = 0
         self.n_geom = 0
         self.geom_front = []
         self.geom_back = []
-        self.pieces = []
 
-    def add(self, ev, env, epatch_local, pv, pnv, face, material, mesh, two_sided):
-        """Add one piece's elements (ev (k,4,3)) and patches (pv (q,4,3)) for the front and maybe back."""
-        k, q = len(ev), len(pv)
+    def _side(self, verts, nv, patch, face, side, material, mesh, geom):
+        c = self.cols
+        k = len(verts)
+        c["verts"].append(verts); c["nv"].append(nv); c["patch"].append(patch)
+        c["face"].append(np.broadcast_to(face, (k,))); c["side"].append(np.full(k, side))
+        c["material"].append(np.broadcast_to(material, (k,))); c["mesh"].append(np.broadcast_to(mesh, (k,)))
+        c["geom"].append(geom)
+        ids = self.n_elem + np.arange(k)
+        self.n_elem += k
+        return ids
+
+    def add_with(self, ev, env, patch_front, patch_back, face, material, mesh):
+        """Add one piece's elements (ev (k,4,3)) on its front, and mirrored on its back when
+        patch_back (the back elements' patches) is given. Returns their ids (front, back or None)."""
+        k = len(ev)
         geom = self.n_geom + np.arange(k)
         self.n_geom += k
-        ids = {}
-        for side in ((1, -1) if two_sided else (1,)):
-            if side == 1:
-                verts, pverts = ev, pv
-            else:  # mirrored: reverse the winding so the normal flips
-                verts = _reverse(ev, env)
-                pverts = _reverse(pv, pnv)
-            base = self.n_elem
-            c = self.cols
-            c["verts"].append(verts); c["nv"].append(env)
-            c["patch"].append(self.n_patch + epatch_local)
-            c["face"].append(np.full(k, face)); c["side"].append(np.full(k, side))
-            c["material"].append(np.full(k, material)); c["mesh"].append(np.full(k, mesh))
-            c["geom"].append(geom)
-            self.pcols["verts"].append(pverts); self.pcols["nv"].append(pnv)
-            self.n_elem += k
-            self.n_patch += q
-            ids[side] = base + np.arange(k)
-        self.geom_front.append(ids[1])
-        self.geom_back.append(ids[-1] if two_sided else np.full(k, -1))
-        return ids[1], ids.get(-1)
+        front = self._side(ev, env, patch_front, face, 1, material, mesh, geom)
+        back = None
+        if patch_back is not None:   # mirrored: reverse the winding so the normal flips
+            back = self._side(_reverse(ev, env), env, patch_back, face, -1, material, mesh, geom)
+        self.geom_front.append(front)
+        self.geom_back.append(back if back is not None else np.full(k, -1))
+        return front, back
+
+    def add_bulk(self, ev, env, patch_front, patch_back, face, material, mesh):
+        """Add many one-element pieces at once; patch_back -1 where a piece is one-sided. Returns
+        (front ids, back ids with -1 for one-sided pieces)."""
+        k = len(ev)
+        geom = self.n_geom + np.arange(k)
+        self.n_geom += k
+        front = self._side(ev, env, patch_front, face, 1, material, mesh, geom)
+        two = np.flatnonzero(patch_back >= 0)
+        back = np.full(k, -1)
+        if two.size:
+            back[two] = self._side(_reverse(ev[two], env[two]), env[two], patch_back[two], face[two], -1,
+                                   material[two], mesh[two], geom[two])
+        self.geom_front.append(front)
+        self.geom_back.append(back)
+        return front, back
 
 
 def _reverse(v, nv):
@@ -210,29 +222,73 @@ def _tri_cells_count(T, s_patch):
     return max(1, int(np.ceil(np.sqrt(2 * tarea) / s_patch - 1e-9)), int(np.ceil(lmax / (2 * s_patch) - 1e-9)))
 
 
-def _count(records, scale=1.0):
-    n = 0
-    for r in records:
-        s = r["s_patch"] * scale
-        per = 0
-        for pts in r["polys"]:
-            if len(pts) == 4:
-                a, b = _quad_cells(pts, s)
-                per += a * b
-            else:
-                per += sum(_tri_cells_count(pts[[0, k, k + 1]], s) ** 2 for k in range(1, len(pts) - 1))
-        n += per * r["m"] ** 2 * (2 if r["two_sided"] else 1)
-    return n
+def _pieces_of(r):
+    """A record's convex pieces: its quads, and the triangles of a fan over each other polygon."""
+    for pts in r["polys"]:
+        if len(pts) == 4:
+            yield pts
+            continue
+        for k in range(1, len(pts) - 1):
+            T = pts[[0, k, k + 1]]
+            if 0.5 * np.linalg.norm(np.cross(T[1] - T[0], T[2] - T[0])) > 1e-14:
+                yield T
+
+
+class _PieceDims:
+    """Per convex piece of every record (quads, and the triangles of a fan), the sizes that decide
+    its patch grid, as arrays: counting elements at any scale is then one vector expression."""
+
+    def __init__(self, records):
+        rec, corners = [], []
+        for i, r in enumerate(records):
+            for pts in _pieces_of(r):
+                rec.append(i)
+                corners.append(pts if len(pts) == 4 else np.concatenate([pts, pts[2:3]]))
+        self.rec = np.array(rec, int)
+        C = np.array(corners, float).reshape(-1, 4, 3)
+        self.corners = C
+        self.quad = np.array([len(pts) == 4 for r in records for pts in _pieces_of(r)], bool)
+        length = np.linalg.norm(np.roll(C, -1, axis=1) - C, axis=2)     # edges 01 12 23 30
+        tri_area2 = np.linalg.norm(np.cross(C[:, 1] - C[:, 0], C[:, 2] - C[:, 0]), axis=1)
+        # quads: the longer of each pair of opposite edges; triangles: sqrt(2 area) and half the longest edge
+        self.la = np.where(self.quad, np.maximum(length[:, 0], length[:, 2]), np.sqrt(tri_area2))
+        self.lb = np.where(self.quad, np.maximum(length[:, 3], length[:, 1]), np.maximum(np.maximum(length[:, 0], length[:, 1]), length[:, 3]) / 2)
+        self.s_patch = np.array([r["s_patch"] for r in records], float)[self.rec] if rec else np.zeros(0)
+        self.m = np.array([r["m"] for r in records], int)[self.rec] if rec else np.zeros(0, int)
+        self.sides = np.array([2 if r["two_sided"] else 1 for r in records], int)[self.rec] if rec else np.zeros(0, int)
+
+    def cells(self, scale=1.0):
+        """Patch cells per piece (quad nu x nv, triangle n x n) and each piece's one-cell flag."""
+        s = self.s_patch * scale
+        a = np.maximum(1, np.ceil(self.la / s - 1e-9)).astype(int)
+        b = np.maximum(1, np.ceil(self.lb / s - 1e-9)).astype(int)
+        n_tri = np.maximum(a, b)
+        count = np.where(self.quad, a * b, n_tri * n_tri)
+        return count, count == 1
+
+    def small_m(self, scale=1.0):
+        """Elements per side of a piece that fits in one patch cell: as many as its size needs at
+        the element size (patch size / m), at most m (a face much smaller than an element is one)."""
+        s_e = self.s_patch * scale / self.m
+        a = np.ceil(self.la / s_e - 1e-9)
+        b = np.ceil(self.lb / s_e - 1e-9)
+        return np.clip(np.maximum(a, b), 1, self.m).astype(int)
+
+    def count(self, scale=1.0):
+        cells, one = self.cells(scale)
+        per = np.where(one, self.small_m(scale) ** 2, cells * self.m ** 2)
+        return int((per * self.sides).sum())
 
 
 def _within_budget(records, max_elements, warnings):
     """Coarsen every patch by one factor if the scene would exceed max_elements elements."""
-    n = _count(records)
+    dims = _PieceDims(records)
+    n = dims.count()
     if n <= max_elements:
         return
     f = float(np.sqrt(n / max_elements))
     for _ in range(8):   # the counts round up per polygon: grow until the grids fit
-        if _count(records, f) <= max_elements:
+        if dims.count(f) <= max_elements:
             break
         f *= 1.25
     for r in records:
@@ -241,24 +297,125 @@ def _within_budget(records, max_elements, warnings):
                     f"made {f:.2f}x larger")
 
 
-def _cell_m(patch_m, first_patch, count, m, two_sided):
-    """Elements per side for the next `count` patch cells: the preset's m, or the refined count
-    (front and back share geometry, so a two-sided cell takes the larger of its two sides')."""
-    out = np.full(count, m)
+def _patch_m(patch_m, front, back, m):
+    """Elements per side for patch cells with these front (and back, or None) patch ids: the
+    preset's m, or the refined count (front and back share geometry, so a two-sided cell takes the
+    larger of its two sides')."""
+    out = np.broadcast_to(np.asarray(m), np.shape(front)).copy()
     if patch_m is not None:
-        out = np.maximum(out, patch_m[first_patch:first_patch + count])
-        if two_sided:
-            out = np.maximum(out, patch_m[first_patch + count:first_patch + 2 * count])
+        out = np.maximum(out, patch_m[front])
+        if back is not None:
+            out = np.maximum(out, patch_m[back])
     return out
+
+
+_BINS = np.array([(x, y, z) for x in (-1, 0, 1) for y in (-1, 0, 1) for z in (-1, 0, 1) if (x, y, z) != (0, 0, 0)], float)
+_BINS /= np.linalg.norm(_BINS, axis=1, keepdims=True)
+
+
+def _face_records(mesh, mi, V, face_part, part_sizes, ext):
+    """One record per usable face of a mesh: its convex polygons (a concave face's triangles), normal,
+    sizes. Triangles and convex quads, the bulk of any real mesh, are checked as arrays; other
+    polygons one by one. Returns (records in face order, degenerate faces)."""
+    tol_area = 1e-14 * max(ext, 1e-9) ** 2
+    F = len(mesh.polygons)
+    out = [None] * F
+    sizes = np.fromiter((len(p) for p in mesh.polygons), int, F)
+    slow = []
+    degenerate = 0
+    for k in (3, 4):
+        fi = np.flatnonzero(sizes == k)
+        if not fi.size:
+            continue
+        idx = np.array([mesh.polygons[f] for f in fi], np.int64).reshape(-1, k)
+        pts = V[idx]
+        gap = np.linalg.norm(np.roll(pts, -1, axis=1) - pts, axis=2)
+        nrm = polygon.newell_normal(pts)
+        area = 0.5 * np.linalg.norm(nrm, axis=1)
+        unit = nrm / np.maximum(2 * area, 1e-300)[:, None]
+        ok = np.all(gap > 1e-12 * max(ext, 1e-9), axis=1) & (area > tol_area)
+        if k == 4:
+            e = np.roll(pts, -1, axis=1) - pts
+            c = np.cross(e, np.roll(e, -1, axis=1))
+            ok &= np.all(np.einsum("fkc,fc->fk", c, unit) > 0, axis=1)
+        slow.extend(fi[~ok].tolist())
+        for j in np.flatnonzero(ok):
+            f = int(fi[j])
+            s_patch, m = part_sizes[face_part[f]]
+            out[f] = dict(face=mesh.first_face + f, mesh=mi, part=(mi, int(face_part[f])),
+                          material=int(mesh.material[f]), two_sided=mesh.two_sided, s_patch=s_patch, m=m,
+                          normal=unit[j], polys=[pts[j]], quad=k == 4)
+    slow.extend(np.flatnonzero((sizes != 3) & (sizes != 4)).tolist())
+    for f in slow:
+        poly = mesh.polygons[f]
+        s_patch, m = part_sizes[face_part[f]]
+        pts, _ = polygon.drop_repeats(V[poly], poly, 1e-12 * max(ext, 1e-9))
+        if len(pts) < 3:
+            degenerate += 1
+            continue
+        nrm = polygon.newell_normal(pts)
+        area = 0.5 * np.linalg.norm(nrm)
+        if area <= tol_area:
+            degenerate += 1
+            continue
+        nrm = nrm / np.linalg.norm(nrm)
+        if polygon.is_convex(pts, nrm):
+            polys = [pts]
+        else:   # concave: triangles, each convex
+            polys = [pts[t] for t in polygon.triangulate(pts, nrm)]
+        polys = [q for q in polys if np.linalg.norm(polygon.newell_normal(q)) > 2e-14 * ext ** 2]
+        out[f] = dict(face=mesh.first_face + f, mesh=mi, part=(mi, int(face_part[f])), material=int(mesh.material[f]),
+                      two_sided=mesh.two_sided, s_patch=s_patch, m=m, normal=nrm, polys=polys, quad=len(pts) == 4)
+    return [r for r in out if r is not None], degenerate
+
+
+def _clusters(pieces, records, emissive):
+    """Patches for the pieces that fit in one patch cell: pieces of one surface (same loose part,
+    material and side, normals in one of 26 direction bins, centroids in one patch-size cell of the
+    part's grid, connected through shared corners) shoot as one patch, so a finely tessellated
+    surface has as many patches as a coarse one. Emitters and faces cut along contact lines keep a
+    patch of their own (exact direct light; no patch across a contact line). Returns the cluster
+    of each piece (-1 for pieces that are not small)."""
+    small = np.flatnonzero(pieces["one"])
+    cluster = np.full(len(pieces["rec"]), -1)
+    if not small.size:
+        return cluster
+    rec = pieces["rec"][small]
+    alone = np.array([bool(r.get("contact_lines")) or r.get("hidden", False) or emissive[r["material"]]
+                      for r in records])[rec]
+    corners = pieces["corners"][small]
+    nv = pieces["nv"][small]
+    cen = np.where((nv == 4)[:, None], corners.mean(axis=1), corners[:, :3].mean(axis=1))
+    nrm = np.array([records[i]["normal"] for i in rec])
+    s_patch = np.array([records[i]["s_patch"] for i in rec])
+    part = np.array([(records[i]["part"][0], records[i]["part"][1], records[i]["material"]) for i in rec])
+    bucket_keys = np.column_stack([part, np.argmax(nrm @ _BINS.T, axis=1),
+                                   np.floor(cen / s_patch[:, None]).astype(np.int64),
+                                   np.where(alone, np.arange(len(rec)), -1)])
+    _, bucket = np.unique(bucket_keys, axis=0, return_inverse=True)
+    bucket = bucket.reshape(-1)
+    # connected within a bucket: pieces sharing a corner position
+    k = np.repeat(np.arange(len(rec)), 4)
+    pos = np.round(corners.reshape(-1, 3) / parts.WELD).astype(np.int64)
+    _, key = np.unique(np.column_stack([bucket[k], pos]), axis=0, return_inverse=True)
+    label = parts._components(k, key.reshape(-1), len(rec))
+    _, first = np.unique(label, return_index=True)
+    order = np.argsort(first)              # clusters numbered by their first piece
+    rank = np.empty(len(order), int)
+    rank[order] = np.arange(len(order))
+    _, lab = np.unique(label, return_inverse=True)
+    cluster[small] = rank[lab.reshape(-1)]
+    return cluster
 
 
 def discretise(scene, settings, centre, scale, patch_m=None):
     """Split every face of `scene` into patches and elements (normalised frame). Each loose part of
     a mesh (parts.py) is sized by its own extent; an emitting part by the scene's (its direct light
     is evaluated exactly at the receivers, so its patches only stratify the shadow rays and need not
-    be fine)."""
+    be fine). Faces larger than a patch get a grid of patches of m x m elements; smaller ones get
+    the elements their size needs (one, for a face smaller than an element) and share a patch with
+    their neighbours on the same surface (_clusters)."""
     emissive = np.array([np.any(m.emission > 0) for m in scene.materials]) if scene.materials else np.zeros(0, bool)
-    b = _Builder()
     warnings = []
     # each loose part is an object of its own (a room and the box in it are sized the same whether
     # they come as two meshes or joined into one); a small one is sized as if it were half the
@@ -268,90 +425,200 @@ def discretise(scene, settings, centre, scale, patch_m=None):
     extents = [extent((m.vertices[u] - centre) * scale) for m, (_, used) in zip(scene.meshes, loose) for u in used]
     typical = float(np.median(extents)) if extents else 1.0
     skipped = 0
-    face_pieces = {}
-    total_area_tol = 1e-14
     records = []
     for mi, mesh in enumerate(scene.meshes):
         V = (mesh.vertices - centre) * scale
         used = np.unique(np.concatenate(mesh.polygons)) if mesh.polygons else np.zeros(0, int)
         ext = extent(V[used]) if used.size else 0.0
         face_part, part_used = loose[mi]
+        all_emit = np.ones(len(part_used), bool)
+        if len(face_part):
+            np.logical_and.at(all_emit, face_part, emissive[mesh.material])
         part_sizes = []
         for k, u in enumerate(part_used):
             p_ext = extent(V[u])
             size_ext = max(p_ext, 0.5 * typical)
-            if emissive[mesh.material[face_part == k]].all():
+            if all_emit[k]:
                 size_ext = max(p_ext, extent(None))   # the normalised scene's own extent
             part_sizes.append(_sizes(settings, max(size_ext, 1e-9), scale))
-        degenerate = 0
-        for fi, poly in enumerate(mesh.polygons):
-            s_patch, m = part_sizes[face_part[fi]]
-            pts, idx = polygon.drop_repeats(V[poly], poly, 1e-12 * max(ext, 1e-9))
-            if len(pts) < 3:
-                degenerate += 1
-                continue
-            nrm = polygon.newell_normal(pts)
-            area = 0.5 * np.linalg.norm(nrm)
-            if area <= total_area_tol * max(ext, 1e-9) ** 2:
-                degenerate += 1
-                continue
-            nrm = nrm / np.linalg.norm(nrm)
-            if polygon.is_convex(pts, nrm):
-                polys = [pts]
-            else:   # concave: triangles, each convex
-                polys = [pts[t] for t in polygon.triangulate(pts, nrm)]
-            polys = [q for q in polys if np.linalg.norm(polygon.newell_normal(q)) > 2 * total_area_tol * ext ** 2]
-            records.append(dict(face=mesh.first_face + fi, mesh=mi, part=(mi, int(face_part[fi])), material=int(mesh.material[fi]),
-                                two_sided=mesh.two_sided, s_patch=s_patch, m=m, normal=nrm, polys=polys,
-                                quad=len(pts) == 4))
+        recs, degenerate = _face_records(mesh, mi, V, face_part, part_sizes, ext)
+        records.extend(recs)
         if degenerate:
             skipped += degenerate
             warnings.append(f"mesh {mi}: skipped {degenerate} degenerate face(s) (zero area or fewer than 3 distinct vertices)")
     _within_budget(records, settings.max_elements, warnings)
-    if len(records) <= settings.contact_max_faces:
+    contact_ok = len(records) <= settings.contact_max_faces
+    if contact_ok:
         hidden = contact.hide_coplanar(records, [emissive[r["material"]] for r in records])
         gone = {r["face"] for r in records if not r["polys"]}
+        by_face = {r["face"]: r for r in records}
         for face, top in hidden:
             what = "all of it" if face in gone else "the part beneath"
             warnings.append(f"face {face}: hidden under coplanar face {top} ({what}, left out)")
+            by_face[face]["hidden"] = True
         records = [r for r in records if r["polys"]]   # wholly covered: no pieces, as a skipped face
-    cuts = contact.cut_faces(records) if len(records) <= settings.contact_max_faces else 0
-    if len(records) > settings.contact_max_faces:
+    cuts = contact.cut_faces(records) if contact_ok else 0
+    if not contact_ok:
         warnings.append(f"{len(records)} faces: more than contact_max_faces ({settings.contact_max_faces}), "
                         "contact lines are not cut (light may leak along intersections)")
-    for r in records:
-        gface, mi, mat, s_patch, m = r["face"], r["mesh"], r["material"], r["s_patch"], r["m"]
-        two_sided = r["two_sided"]
-        pieces = []
-        for pts in r["polys"]:
-            if len(pts) == 4:
-                nu_p, nv_p = _quad_cells(pts, s_patch)
-                cm = _cell_m(patch_m, b.n_patch, nu_p * nv_p, m, two_sided)
-                ev, env, ep, pv, pnv, starts = _quad_grid(pts, nu_p, nv_p, cm)
-                pbase = b.n_patch
-                f, bk = b.add(ev, env, ep, pv, pnv, gface, mat, mi, two_sided)
-                pieces.append(Piece(gface, "quad", pts, nu_p, nv_p, cm, f[starts],
-                                    None if bk is None else bk[starts], pbase + np.arange(nu_p * nv_p)))
-                continue
-            for k in range(1, len(pts) - 1):   # convex: a fan of triangles
-                T = pts[[0, k, k + 1]]
-                if 0.5 * np.linalg.norm(np.cross(T[1] - T[0], T[2] - T[0])) <= total_area_tol:
-                    continue
-                n_p = _tri_cells_count(T, s_patch)
-                cm = _cell_m(patch_m, b.n_patch, n_p * n_p, m, two_sided)
-                ev, env, ep, pv, pnv, starts, lookup = _tri_grid(T, n_p, cm)
-                pbase = b.n_patch
-                f, bk = b.add(ev, env, ep, pv, pnv, gface, mat, mi, two_sided)
-                pieces.append(Piece(gface, "tri", T, n_p, n_p, cm, f[starts],
-                                    None if bk is None else bk[starts], pbase + np.arange(n_p * n_p), lookup))
-        face_pieces[gface] = pieces
-        b.pieces.extend(pieces)
-    if b.n_elem == 0:
+    disc = _build(records, emissive, patch_m, warnings, skipped)
+    if disc is None:
         return None, warnings, skipped
-    disc = _finish(b, face_pieces, warnings, skipped)
     disc.contact_cuts = cuts
     disc.contact_lines = [(r["face"], a, b, n) for r in records for a, b, n in r.get("contact_lines", ())]
     return disc, warnings, skipped
+
+
+def _build(records, emissive, patch_m, warnings, skipped):
+    dims = _PieceDims(records)
+    if not len(dims.rec):
+        return None
+    cells, one = dims.cells()
+    m_small = dims.small_m()
+    corners = dims.corners
+    nv = np.where(dims.quad, 4, 3)
+    pieces = dict(rec=dims.rec, one=one, corners=corners, nv=nv)
+    cluster = _clusters(pieces, records, emissive)
+    two = np.array([r["two_sided"] for r in records], bool)[dims.rec]
+    # patch ids in piece order: a gridded piece's cells (front, then back), a cluster's pair at
+    # its first piece
+    count = np.where(one, 1, cells)
+    first_of_cluster = np.zeros(len(cluster), bool)
+    if (cluster >= 0).any():
+        _, fc = np.unique(cluster[cluster >= 0], return_index=True)
+        first_of_cluster[np.flatnonzero(cluster >= 0)[fc]] = True
+    takes = np.where(cluster >= 0, first_of_cluster, True) * count * np.where(two, 2, 1)
+    base = np.cumsum(takes) - takes
+    C = int(cluster.max()) + 1 if (cluster >= 0).any() else 0
+    c_front = np.zeros(max(C, 1), int)
+    c_front[cluster[first_of_cluster]] = base[first_of_cluster]
+    piece_front = np.where(cluster >= 0, c_front[np.maximum(cluster, 0)], base)
+    P = int(takes.sum())
+    b = _Builder()
+    p_verts = np.zeros((P, 4, 3))
+    p_nv = np.zeros(P, int)
+    piece_list = [None] * len(dims.rec)
+    bulk = []
+    for i in range(len(dims.rec)):
+        r = records[dims.rec[i]]
+        gface, mi, mat, s_patch, m = r["face"], r["mesh"], r["material"], r["s_patch"], r["m"]
+        pf = int(piece_front[i])
+        if one[i]:
+            pb = pf + 1 if two[i] else None
+            mm = int(_patch_m(patch_m, np.array([pf]), None if pb is None else np.array([pb]), m_small[i])[0])
+            if first_of_cluster[i] or cluster[i] < 0:
+                pv = corners[i:i + 1]
+                p_verts[pf], p_nv[pf] = pv[0], nv[i]
+                if pb is not None:
+                    p_verts[pb] = _reverse(pv, nv[i:i + 1])[0]
+                    p_nv[pb] = nv[i]
+            if mm == 1:
+                bulk.append(i)
+                continue
+            cm = np.array([mm])
+            if dims.quad[i]:
+                ev, env, ep, _, _, starts = _quad_grid(corners[i], 1, 1, cm)
+                lookup = None
+            else:
+                ev, env, ep, _, _, starts, lookup = _tri_grid(corners[i, :3], 1, cm)
+            f, bk = b.add_with(ev, env, np.full(len(ev), pf), None if pb is None else np.full(len(ev), pb),
+                               gface, mat, mi)
+            piece_list[i] = Piece(gface, "quad" if dims.quad[i] else "tri", corners[i] if dims.quad[i] else corners[i, :3],
+                                  1, 1, cm, f[starts], None if bk is None else bk[starts], np.array([pf]), lookup)
+            continue
+        q = int(cells[i])
+        if dims.quad[i]:
+            pts = corners[i]
+            nu_p, nv_p = _quad_cells(pts, s_patch)
+            fr = pf + np.arange(q)
+            cm = _patch_m(patch_m, fr, fr + q if two[i] else None, m)
+            ev, env, ep, pv, pnv, starts = _quad_grid(pts, nu_p, nv_p, cm)
+            lookup = None
+        else:
+            pts = corners[i, :3]
+            n_p = _tri_cells_count(pts, s_patch)
+            nu_p = nv_p = n_p
+            fr = pf + np.arange(q)
+            cm = _patch_m(patch_m, fr, fr + q if two[i] else None, m)
+            ev, env, ep, pv, pnv, starts, lookup = _tri_grid(pts, n_p, cm)
+        p_verts[fr], p_nv[fr] = pv, pnv
+        if two[i]:
+            p_verts[fr + q], p_nv[fr + q] = _reverse(pv, pnv), pnv
+        f, bk = b.add_with(ev, env, pf + ep, pf + q + ep if two[i] else None, gface, mat, mi)
+        piece_list[i] = Piece(gface, "quad" if dims.quad[i] else "tri", pts, nu_p, nv_p, cm, f[starts],
+                              None if bk is None else bk[starts], fr, lookup)
+    if bulk:   # pieces that are one element: their corners are the element, added as arrays
+        bulk = np.array(bulk)
+        rr = [records[j] for j in dims.rec[bulk]]
+        pf = piece_front[bulk]
+        pb = np.where(two[bulk], pf + 1, -1)
+        f, bk = b.add_bulk(corners[bulk], nv[bulk], pf, pb, np.array([r["face"] for r in rr]),
+                           np.array([r["material"] for r in rr]), np.array([r["mesh"] for r in rr]))
+        for n, i in enumerate(bulk):
+            quad = bool(dims.quad[i])
+            lookup = None if quad else _ONE_TRI_LOOKUP
+            piece_list[i] = Piece(int(rr[n]["face"]), "quad" if quad else "tri", corners[i] if quad else corners[i, :3],
+                                  1, 1, _ONE, f[n:n + 1], None if bk[n] < 0 else bk[n:n + 1], pf[n:n + 1], lookup)
+    face_pieces = {}
+    for pc in piece_list:
+        face_pieces.setdefault(pc.face, []).append(pc)
+    disc = _finish(b, p_verts, p_nv, piece_list, face_pieces, warnings, skipped)
+    _shape_clusters(disc, cluster, piece_front, two)
+    return disc
+
+
+_ONE = np.array([1])
+_ONE_TRI_LOOKUP = np.array([[[0, -1]]])
+
+
+def _shape_clusters(d, cluster, piece_front, two):
+    """A patch of several pieces gets its centroid and mean normal from its elements, and as its
+    polygon (for exact factors and sample points) a rectangle in its mean plane, along its main
+    axes, of its own area."""
+    multi = np.zeros(len(d.p_area), bool)
+    if (cluster >= 0).any():
+        n_members = np.bincount(cluster[cluster >= 0])
+        fronts = np.unique(piece_front[(cluster >= 0)][n_members[cluster[cluster >= 0]] > 1])
+        multi[fronts] = True
+        backs = np.unique(piece_front[(cluster >= 0) & two][n_members[cluster[(cluster >= 0) & two]] > 1]) + 1
+        multi[backs] = True
+    d.p_multi = multi
+    ids = np.flatnonzero(multi)
+    if not ids.size:
+        return
+    P = len(d.p_area)
+    a = d.e_area
+    sel = np.flatnonzero(multi[d.e_patch])
+    ep = d.e_patch[sel]
+    w = a[sel]
+    A = np.bincount(ep, weights=w, minlength=P)[ids]
+    cen = np.stack([np.bincount(ep, weights=w * d.e_centroid[sel, c], minlength=P)[ids] for c in range(3)], 1) / A[:, None]
+    nrm = np.stack([np.bincount(ep, weights=w * d.e_normal[sel, c], minlength=P)[ids] for c in range(3)], 1)
+    nrm /= np.maximum(np.linalg.norm(nrm, axis=1, keepdims=True), 1e-300)
+    slot = np.full(P, -1)
+    slot[ids] = np.arange(ids.size)
+    s = slot[ep]
+    rel = d.e_verts[sel] - cen[s][:, None, :]                       # (n,4,3)
+    rel = rel - np.einsum("nkc,nc->nk", rel, nrm[s])[..., None] * nrm[s][:, None, :]
+    cov = np.zeros((ids.size, 3, 3))
+    np.add.at(cov, s, np.einsum("nki,nkj->nij", rel, rel))
+    _, vec = np.linalg.eigh(cov)
+    t1 = vec[:, :, 2]
+    t1 -= np.einsum("ij,ij->i", t1, nrm)[:, None] * nrm
+    t1 /= np.maximum(np.linalg.norm(t1, axis=1, keepdims=True), 1e-300)
+    t2 = np.cross(nrm, t1)
+    h1 = np.zeros(ids.size)
+    h2 = np.zeros(ids.size)
+    np.maximum.at(h1, s, np.abs(np.einsum("nkc,nc->nk", rel, t1[s])).max(axis=1))
+    np.maximum.at(h2, s, np.abs(np.einsum("nkc,nc->nk", rel, t2[s])).max(axis=1))
+    h1, h2 = np.maximum(h1, 1e-12), np.maximum(h2, 1e-12)
+    f = np.sqrt(A / (4 * h1 * h2))
+    h1, h2 = h1 * f, h2 * f
+    u, v = (h1[:, None] * t1), (h2[:, None] * t2)
+    d.p_verts[ids] = np.stack([cen - u - v, cen + u - v, cen + u + v, cen - u + v], axis=1)
+    d.p_nv[ids] = 4
+    d.p_centroid[ids] = cen
+    d.p_normal[ids] = nrm
 
 
 def patch_sizes(d):
@@ -385,10 +652,8 @@ def _quad_centroid(v):
     return (c1 * a1[:, None] + c2 * a2[:, None]) / w[:, None]
 
 
-def _finish(b, face_pieces, warnings, skipped):
+def _finish(b, pverts, pnv, pieces, face_pieces, warnings, skipped):
     cat = {k: np.concatenate(v) for k, v in b.cols.items()}
-    pverts = np.concatenate(b.pcols["verts"])
-    pnv = np.concatenate(b.pcols["nv"])
     e_c, e_n, e_a = _poly_props(cat["verts"], cat["nv"])
     P = len(pverts)
     p_area = np.bincount(cat["patch"], weights=e_a, minlength=P)
@@ -409,5 +674,5 @@ def _finish(b, face_pieces, warnings, skipped):
         e_mesh=cat["mesh"], e_geom=cat["geom"], e_size=np.sqrt(e_a),
         p_verts=pverts, p_nv=pnv, p_centroid=p_c, p_normal=p_n, p_area=p_area, p_size=np.sqrt(p_area),
         tri_verts=tri_verts, tri_geom=tri_geom, geom_front=geom_front, geom_back=geom_back,
-        geom_normal=e_n[geom_front], pieces=b.pieces, face_pieces=face_pieces, warnings=warnings,
+        geom_normal=e_n[geom_front], pieces=pieces, face_pieces=face_pieces, warnings=warnings,
         skipped_faces=skipped)

@@ -23,7 +23,10 @@ def loose_parts(V, polygons):
     label = _components(face, key.reshape(-1), F)
     _, part = np.unique(label, return_inverse=True)
     part = part.reshape(-1)
-    used = [np.unique(vid[part[face] == k]) for k in range(int(part.max()) + 1)]
+    # each part's vertices in one sort (not a pass over all vertices per part)
+    pv = np.unique(np.column_stack([part[face], vid]), axis=0)
+    bounds = np.searchsorted(pv[:, 0], np.arange(int(part.max()) + 2))
+    used = [pv[bounds[k]:bounds[k + 1], 1] for k in range(int(part.max()) + 1)]
     return part, used
 
 
