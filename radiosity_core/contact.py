@@ -10,6 +10,14 @@ import numpy as np
 from .grid import overlapping_boxes
 
 TOL = 1e-7   # in the normalised frame (scene extent 1)
+LINE_TOL = TOL
+
+
+def on_segment(points, a, b):
+    """Which points lie on the segment ab (a contact line), within LINE_TOL."""
+    ab = b - a
+    t = np.clip((points - a) @ ab / max(ab @ ab, 1e-300), 0, 1)
+    return np.linalg.norm(points - (a + t[:, None] * ab), axis=1) <= LINE_TOL
 
 
 def split(poly, n, p0):
@@ -57,30 +65,23 @@ def _trace(cutter, n_t, p_t):
 def _segment_meets(poly, n, a, b):
     """Does segment ab (in the polygon's plane) pass through the interior of convex poly?"""
     lo, hi = 0.0, 1.0
-    k = len(poly)
-    for i in range(k):
-        e0, e1 = poly[i], poly[(i + 1) % k]
-        m = np.cross(n, e1 - e0)                 # inward for a counter-clockwise polygon
-        fa, fb = (a - e0) @ m, (b - e0) @ m
-        scale = np.linalg.norm(m)
-        if fa < TOL * scale and fb < TOL * scale:
+    m = np.cross(n, np.roll(poly, -1, axis=0) - poly)      # inward edge normals (counter-clockwise)
+    fa_all, fb_all = np.einsum("ij,ij->i", a - poly, m), np.einsum("ij,ij->i", b - poly, m)
+    tol_all = TOL * np.sqrt(np.einsum("ij,ij->i", m, m))
+    for fa, fb, tol in zip(fa_all.tolist(), fb_all.tolist(), tol_all.tolist()):
+        if fa < tol and fb < tol:
             return False
-        if fa < TOL * scale:
-            lo = max(lo, (TOL * scale - fa) / (fb - fa))
-        elif fb < TOL * scale:
-            hi = min(hi, (TOL * scale - fa) / (fb - fa))
+        if fa < tol:
+            lo = max(lo, (tol - fa) / (fb - fa))
+        elif fb < tol:
+            hi = min(hi, (tol - fa) / (fb - fa))
     return hi - lo > 1e-9
 
 
 def _inside(point, poly, n):
     """Is a point (in the polygon's plane) strictly inside convex poly?"""
-    k = len(poly)
-    for i in range(k):
-        e0, e1 = poly[i], poly[(i + 1) % k]
-        m = np.cross(n, e1 - e0)
-        if (point - e0) @ m <= TOL * np.linalg.norm(m):
-            return False
-    return True
+    m = np.cross(n, np.roll(poly, -1, axis=0) - poly)
+    return bool(np.all(np.einsum("ij,ij->i", point - poly, m) > TOL * np.linalg.norm(m, axis=1)))
 
 
 def _objects(faces):
@@ -139,6 +140,33 @@ def hide_coplanar(faces, emits):
     return hidden
 
 
+def _straddle(faces, rows, cols, nrm, plane):
+    """The pairs (target, cutter) where the cutter's vertices are not all strictly on one side of
+    the target's plane and the target's not all strictly on one side of the cutter's."""
+    verts = [np.vstack(f["polys"]) for f in faces]
+    count = np.array([len(v) for v in verts])
+    allv = np.vstack(verts)
+    start = np.cumsum(count) - count
+
+    def one_side(a, b):
+        # per pair: do all vertices of faces b lie strictly on one side of the planes of faces a?
+        n = count[b]
+        pair = np.repeat(np.arange(len(a)), n)
+        v = allv[np.repeat(start[b], n) + (np.arange(int(n.sum())) - np.repeat(np.cumsum(n) - n, n))]
+        dist = np.einsum("ij,ij->i", v, nrm[a][pair]) - plane[a][pair]
+        above = np.zeros(len(a), bool)
+        below = np.zeros(len(a), bool)
+        np.logical_or.at(above, pair, dist >= -TOL)
+        np.logical_or.at(below, pair, dist <= TOL)
+        return ~(above & below)
+
+    keep = np.ones(len(rows), bool)
+    for s in range(0, len(rows), 1 << 20):
+        sl = slice(s, s + (1 << 20))
+        keep[sl] = ~one_side(rows[sl], cols[sl]) & ~one_side(cols[sl], rows[sl])
+    return rows[keep], cols[keep]
+
+
 def cut_faces(faces):
     """faces: list of dicts with 'polys' (convex (k,3) arrays), 'normal', 'mesh'. Cuts each face's
     polygons along the traces of faces of other meshes that touch or cross it, and lists each trace
@@ -159,6 +187,11 @@ def cut_faces(faces):
     if rows.size:
         ok = (mesh[rows] != mesh[cols]) & (np.abs(np.einsum("ij,ij->i", nrm[rows], nrm[cols])) < 1 - 1e-6)
         rows, cols = rows[ok], cols[ok]
+    if rows.size:
+        # a cutter can trace a line through a face only if it reaches the face's plane, and the face
+        # reaches the cutter's: both tested at once on every pair's vertices (bounded per face)
+        plane = np.array([f["normal"] @ f["polys"][0][0] for f in faces])
+        rows, cols = _straddle(faces, rows, cols, nrm, plane)
     if rows.size:
         # cutters in an order of their own geometry, not of their index: the pieces of a face
         # must not depend on the order in which faces were added

@@ -23,6 +23,7 @@ from . import hemicube, lambert, near_field, sampling
 from .grid import PointGrid
 
 SHADOW_TURN = 0.2     # turn of the shadow-sample lattice on a patch (radians x lattice side)
+NEAR_MAX = 2048      # receivers of one row that get exact near-field factors (the nearest)
 SHADOW_RAYS_PER_SLICE = 1 << 18   # shadow rays cast at once by one row (bounds its transient memory)
 
 
@@ -422,6 +423,12 @@ class FormFactors:
         if self._grid is None:
             self._grid = PointGrid(m.rep[self.alive], max(float(np.median(s.near_field * d.p_size)), 1e-9))
         near = self._in_front(j, self.alive[self._grid.within(self.p_origin[j], s.near_field * d.p_size[j])])
+        if near.size > NEAR_MAX:
+            # a finely tessellated neighbourhood: the nearest receivers get exact factors, the rest
+            # the hemi-cube's (the proximity error falls off with distance; the cost must not grow
+            # with the modeller's triangles)
+            dist = np.linalg.norm(self.m.rep[near] - self.p_origin[j], axis=1)
+            near = np.sort(near[np.argsort(dist, kind="stable")[:NEAR_MAX]])
         if not near.size:
             scale = (hit_frac - black_frac) / F_hc.sum() if F_hc.sum() > 0 else 1.0
             keep = F_hc > 0

@@ -14,13 +14,21 @@ class PointGrid:
         starts = np.concatenate([[0], change])
         ends = np.concatenate([change, [len(k)]])
         self.cells = {tuple(k[s]): order[s:e] for s, e in zip(starts, ends)}
+        self._keys = k[starts]                     # occupied cells, and their point ranges
+        self._ranges = (starts, ends, order)
 
     def within(self, centre, radius):
         """Indices of points within `radius` of `centre`."""
         lo = np.floor((centre - radius) / self.cell).astype(np.int64)
         hi = np.floor((centre + radius) / self.cell).astype(np.int64)
-        found = [self.cells[(x, y, z)] for x in range(lo[0], hi[0] + 1) for y in range(lo[1], hi[1] + 1)
-                 for z in range(lo[2], hi[2] + 1) if (x, y, z) in self.cells]
+        if np.prod(hi - lo + 1) > len(self._keys):
+            # a radius much larger than the cells: test the occupied cells, not every cell in range
+            inside = np.flatnonzero(np.all((self._keys >= lo) & (self._keys <= hi), axis=1))
+            starts, ends, order = self._ranges
+            found = [order[starts[i]:ends[i]] for i in inside]
+        else:
+            found = [self.cells[(x, y, z)] for x in range(lo[0], hi[0] + 1) for y in range(lo[1], hi[1] + 1)
+                     for z in range(lo[2], hi[2] + 1) if (x, y, z) in self.cells]
         if not found:
             return np.zeros(0, np.int64)
         idx = np.concatenate(found)

@@ -18,6 +18,7 @@ per patch, point nRMS 1.26 -> 1.06 %, two 0.56 -> 0.52 %, draft 2.53 -> 2.40 %, 
 3.43 -> 3.16 %; with 3 x 3, medium 0.828 -> 0.837 % and the interior's medium 1.35 -> 1.40 %)."""
 import numpy as np
 
+from .contact import on_segment
 from .mesh import patch_sizes
 
 COS_SMOOTH = np.cos(np.radians(30.0))
@@ -250,14 +251,6 @@ def _separated(a, b):
     return out
 
 
-LINE_TOL = 1e-7    # normalised frame, as contact.TOL
-
-
-def on_segment(points, a, b):
-    """Which points lie on the segment ab (a contact line), within LINE_TOL."""
-    ab = b - a
-    t = np.clip((points - a) @ ab / max(ab @ ab, 1e-300), 0, 1)
-    return np.linalg.norm(points - (a + t[:, None] * ab), axis=1) <= LINE_TOL
 
 
 class _PieceTable:

@@ -58,10 +58,20 @@ def sun_irradiance(model, sun, points, normals, offsets):
     return g[:, None] * sun["strength"][None, :] * through, rays
 
 
+SKY_RAY_BUDGET = 1 << 24   # sky rays for one call; more points than that allows get coarser hemi-cubes
+
+
 def sky_open_fraction(model, points, normals, offsets, resolution=None):
     """Cosine-weighted fraction (N,3) of each point's hemisphere that sees the sky (a coarse
-    hemi-cube), per band: sky seen through a window pane counts its transmittance."""
-    d, w, _ = hemicube.table(resolution or model.settings.sky_resolution)
+    hemi-cube), per band: sky seen through a window pane counts its transmittance. Over
+    SKY_RAY_BUDGET rays (a scene of 10^5-10^6 small elements) each point gets a coarser hemi-cube,
+    turned about its normal by an angle of its own position, so that neighbours' pixel errors do not
+    all fall alike and average out where the elements are interpolated."""
+    R = resolution or model.settings.sky_resolution
+    jitter = len(points) * 3 * R * R > SKY_RAY_BUDGET
+    if jitter:
+        R = max(4, int(np.sqrt(SKY_RAY_BUDGET / (3 * max(len(points), 1)))) // 2 * 2)
+    d, w, _ = hemicube.table(R)
     # the table's azimuths include the axes and diagonals, and element centres lie on the axes and
     # diagonals of their grids: turned, no ray runs exactly along a seam where two faces' element
     # grids meet without shared vertices (sky slipped through such cracks into a closed room)
@@ -76,6 +86,10 @@ def sky_open_fraction(model, points, normals, offsets, resolution=None):
         t1 = np.cross(N, a)
         t1 /= np.linalg.norm(t1, axis=1, keepdims=True)
         t2 = np.cross(N, t1)
+        if jitter:
+            phi = 2 * np.pi * np.modf(np.abs(np.sin(P @ np.array([12.9898, 78.233, 37.719]) * 1e3)) * 43758.5453)[0]
+            c_, s2 = np.cos(phi)[:, None], np.sin(phi)[:, None]
+            t1, t2 = c_ * t1 + s2 * t2, c_ * t2 - s2 * t1
         dirs = d[None, :, 0:1] * t1[:, None] + d[None, :, 1:2] * t2[:, None] + d[None, :, 2:3] * N[:, None]
         o = np.repeat(P, K, axis=0)
         dirs = dirs.reshape(-1, 3)

@@ -225,7 +225,7 @@ def _tri_cells_count(T, s_patch):
 def _pieces_of(r):
     """A record's convex pieces: its quads, and the triangles of a fan over each other polygon."""
     for pts in r["polys"]:
-        if len(pts) == 4:
+        if len(pts) <= 4:      # a quad, or a triangle whose area the record has checked
             yield pts
             continue
         for k in range(1, len(pts) - 1):
@@ -267,12 +267,11 @@ class _PieceDims:
         return count, count == 1
 
     def small_m(self, scale=1.0):
-        """Elements per side of a piece that fits in one patch cell: as many as its size needs at
-        the element size (patch size / m), at most m (a face much smaller than an element is one)."""
+        """Elements per side of a piece that fits in one patch cell: one where it fits in one
+        element (patch size / m), m as any patch otherwise."""
         s_e = self.s_patch * scale / self.m
-        a = np.ceil(self.la / s_e - 1e-9)
-        b = np.ceil(self.lb / s_e - 1e-9)
-        return np.clip(np.maximum(a, b), 1, self.m).astype(int)
+        one = np.maximum(self.la, self.lb) <= s_e * (1 + 1e-9)
+        return np.where(one, 1, self.m).astype(int)
 
     def count(self, scale=1.0):
         cells, one = self.cells(scale)
@@ -286,15 +285,32 @@ def _within_budget(records, max_elements, warnings):
     n = dims.count()
     if n <= max_elements:
         return
-    f = float(np.sqrt(n / max_elements))
+    # a piece is at least one element whatever the size: the budget can only take what lies above that
+    least = int(dims.sides.sum())
+    target = max(max_elements, int(1.1 * least))
+    if n <= target:
+        return
+    f = float(np.sqrt(n / target))
     for _ in range(8):   # the counts round up per polygon: grow until the grids fit
-        if dims.count(f) <= max_elements:
+        if dims.count(f) <= target:
             break
         f *= 1.25
     for r in records:
         r["s_patch"] *= f
     warnings.append(f"{n:,} elements would exceed max_elements ({max_elements:,}): patches and elements "
                     f"made {f:.2f}x larger")
+
+
+def _patch_floor(records, max_patches):
+    """No patch smaller than the scene's area shared among max_patches: per-part sizing makes small
+    objects' patches small, and a scene of many small parts would otherwise multiply the patches
+    of every large face beside them (the preset's budget, not the modeller's parts, sets the cost)."""
+    if not records or not max_patches:
+        return
+    area = sum(r["area"] for r in records)
+    floor = np.sqrt(area / max_patches)
+    for r in records:
+        r["s_patch"] = max(r["s_patch"], floor)
 
 
 def _patch_m(patch_m, front, back, m):
@@ -341,14 +357,14 @@ def _face_records(mesh, mi, V, face_part, part_sizes, ext):
         slow.extend(fi[~ok].tolist())
         for j in np.flatnonzero(ok):
             f = int(fi[j])
-            s_patch, m = part_sizes[face_part[f]]
-            out[f] = dict(face=mesh.first_face + f, mesh=mi, part=(mi, int(face_part[f])),
+            s_patch, m, p_ext = part_sizes[face_part[f]]
+            out[f] = dict(face=mesh.first_face + f, mesh=mi, part=(mi, int(face_part[f])), part_ext=p_ext,
                           material=int(mesh.material[f]), two_sided=mesh.two_sided, s_patch=s_patch, m=m,
-                          normal=unit[j], polys=[pts[j]], quad=k == 4)
+                          normal=unit[j], polys=[pts[j]], quad=k == 4, area=float(area[j]))
     slow.extend(np.flatnonzero((sizes != 3) & (sizes != 4)).tolist())
     for f in slow:
         poly = mesh.polygons[f]
-        s_patch, m = part_sizes[face_part[f]]
+        s_patch, m, p_ext = part_sizes[face_part[f]]
         pts, _ = polygon.drop_repeats(V[poly], poly, 1e-12 * max(ext, 1e-9))
         if len(pts) < 3:
             degenerate += 1
@@ -364,46 +380,70 @@ def _face_records(mesh, mi, V, face_part, part_sizes, ext):
         else:   # concave: triangles, each convex
             polys = [pts[t] for t in polygon.triangulate(pts, nrm)]
         polys = [q for q in polys if np.linalg.norm(polygon.newell_normal(q)) > 2e-14 * ext ** 2]
-        out[f] = dict(face=mesh.first_face + f, mesh=mi, part=(mi, int(face_part[f])), material=int(mesh.material[f]),
-                      two_sided=mesh.two_sided, s_patch=s_patch, m=m, normal=nrm, polys=polys, quad=len(pts) == 4)
+        out[f] = dict(face=mesh.first_face + f, mesh=mi, part=(mi, int(face_part[f])), part_ext=p_ext,
+                      material=int(mesh.material[f]),
+                      two_sided=mesh.two_sided, s_patch=s_patch, m=m, normal=nrm, polys=polys, quad=len(pts) == 4,
+                      area=float(area))
     return [r for r in out if r is not None], degenerate
 
 
-def _clusters(pieces, records, emissive):
+def _clusters(pieces, records, emissive, max_patches, gridded):
     """Patches for the pieces that fit in one patch cell: pieces of one surface (same loose part,
     material and side, normals in one of 26 direction bins, centroids in one patch-size cell of the
-    part's grid, connected through shared corners) shoot as one patch, so a finely tessellated
-    surface has as many patches as a coarse one. Emitters and faces cut along contact lines keep a
-    patch of their own (exact direct light; no patch across a contact line). Returns the cluster
-    of each piece (-1 for pieces that are not small)."""
+    part's grid, connected through shared corners, never through a corner on a contact line) shoot
+    as one patch, so a finely tessellated surface has as many patches as a coarse one. Loose parts
+    smaller than their patch (beams, tiles, bolts: thousands of them in a real scene) join the other
+    small parts' pieces of their cell and direction bin, connected or not: their reflected light is
+    shot from one point of the cluster (Rushmeier et al. 1993 simplify such detail for the indirect
+    light; its direct light is still evaluated at every output point). Where the clusters and the
+    `gridded` cells of larger faces still exceed max_patches, the cells grow. Emitters keep a patch
+    per piece (their light is exact). Returns the cluster of each piece (-1 for pieces that are not
+    small)."""
     small = np.flatnonzero(pieces["one"])
     cluster = np.full(len(pieces["rec"]), -1)
     if not small.size:
         return cluster
     rec = pieces["rec"][small]
-    alone = np.array([bool(r.get("contact_lines")) or r.get("hidden", False) or emissive[r["material"]]
-                      for r in records])[rec]
+    alone = emissive[np.array([r["material"] for r in records])][rec]
     corners = pieces["corners"][small]
     nv = pieces["nv"][small]
     cen = np.where((nv == 4)[:, None], corners.mean(axis=1), corners[:, :3].mean(axis=1))
     nrm = np.array([records[i]["normal"] for i in rec])
     s_patch = np.array([records[i]["s_patch"] for i in rec])
-    part = np.array([(records[i]["part"][0], records[i]["part"][1], records[i]["material"]) for i in rec])
-    bucket_keys = np.column_stack([part, np.argmax(nrm @ _BINS.T, axis=1),
-                                   np.floor(cen / s_patch[:, None]).astype(np.int64),
-                                   np.where(alone, np.arange(len(rec)), -1)])
-    _, bucket = np.unique(bucket_keys, axis=0, return_inverse=True)
-    bucket = bucket.reshape(-1)
-    # connected within a bucket: pieces sharing a corner position
+    detail = np.array([r["part_ext"] < r["s_patch"] for r in records])[rec]
+    part = np.array([(-1, -1, r["material"]) if d else (r["part"][0], r["part"][1], r["material"])
+                     for r, d in zip((records[i] for i in rec), detail)])
+    direction = np.argmax(nrm @ _BINS.T, axis=1)
+    # connected within a bucket: pieces sharing a corner position, but not through a corner on a
+    # contact line (the floor on the two sides of a wall through it), only around the line's end;
+    # a detail part's pieces are all linked to their bucket
     k = np.repeat(np.arange(len(rec)), 4)
-    pos = np.round(corners.reshape(-1, 3) / parts.WELD).astype(np.int64)
-    _, key = np.unique(np.column_stack([bucket[k], pos]), axis=0, return_inverse=True)
-    label = parts._components(k, key.reshape(-1), len(rec))
-    _, first = np.unique(label, return_index=True)
+    flat = corners.reshape(-1, 3)
+    pos = np.round(flat / parts.WELD).astype(np.int64)
+    pos[np.repeat(detail, 4)] = -7
+    on_line = np.zeros(len(k), bool)
+    for i in np.unique(rec):           # rec is in piece order, so each record's pieces are a run
+        lines = records[i].get("contact_lines")
+        if lines:
+            lo, hi = np.searchsorted(rec, i), np.searchsorted(rec, i, side="right")
+            sel = np.arange(4 * lo, 4 * hi)
+            for a, b, _ in lines:
+                on_line[sel] |= contact.on_segment(flat[sel], a, b)
+    unlinked = np.where(on_line & ~np.repeat(detail, 4), np.arange(len(k)), -1)
+    grow, before = 1.0, None
+    for _ in range(5):
+        cell = np.floor(cen / (grow * s_patch[:, None])).astype(np.int64)
+        bucket = parts.row_ids(*part.T, direction, *cell.T, np.where(alone, np.arange(len(rec)), -1))
+        key = parts.row_ids(bucket[k], *pos.T, unlinked)
+        label = parts._components(k, key, len(rec))
+        _, first, lab = np.unique(label, return_index=True, return_inverse=True)
+        if not max_patches or len(first) + gridded <= max_patches or (before and len(first) > 0.95 * before):
+            break
+        before = len(first)
+        grow *= 1.5
     order = np.argsort(first)              # clusters numbered by their first piece
     rank = np.empty(len(order), int)
     rank[order] = np.arange(len(order))
-    _, lab = np.unique(label, return_inverse=True)
     cluster[small] = rank[lab.reshape(-1)]
     return cluster
 
@@ -440,12 +480,13 @@ def discretise(scene, settings, centre, scale, patch_m=None):
             size_ext = max(p_ext, 0.5 * typical)
             if all_emit[k]:
                 size_ext = max(p_ext, extent(None))   # the normalised scene's own extent
-            part_sizes.append(_sizes(settings, max(size_ext, 1e-9), scale))
+            part_sizes.append(_sizes(settings, max(size_ext, 1e-9), scale) + (p_ext,))
         recs, degenerate = _face_records(mesh, mi, V, face_part, part_sizes, ext)
         records.extend(recs)
         if degenerate:
             skipped += degenerate
             warnings.append(f"mesh {mi}: skipped {degenerate} degenerate face(s) (zero area or fewer than 3 distinct vertices)")
+    _patch_floor(records, settings.max_patches)
     _within_budget(records, settings.max_elements, warnings)
     contact_ok = len(records) <= settings.contact_max_faces
     if contact_ok:
@@ -461,7 +502,7 @@ def discretise(scene, settings, centre, scale, patch_m=None):
     if not contact_ok:
         warnings.append(f"{len(records)} faces: more than contact_max_faces ({settings.contact_max_faces}), "
                         "contact lines are not cut (light may leak along intersections)")
-    disc = _build(records, emissive, patch_m, warnings, skipped)
+    disc = _build(records, emissive, patch_m, warnings, skipped, settings.max_patches)
     if disc is None:
         return None, warnings, skipped
     disc.contact_cuts = cuts
@@ -469,7 +510,7 @@ def discretise(scene, settings, centre, scale, patch_m=None):
     return disc, warnings, skipped
 
 
-def _build(records, emissive, patch_m, warnings, skipped):
+def _build(records, emissive, patch_m, warnings, skipped, max_patches=0):
     dims = _PieceDims(records)
     if not len(dims.rec):
         return None
@@ -478,7 +519,7 @@ def _build(records, emissive, patch_m, warnings, skipped):
     corners = dims.corners
     nv = np.where(dims.quad, 4, 3)
     pieces = dict(rec=dims.rec, one=one, corners=corners, nv=nv)
-    cluster = _clusters(pieces, records, emissive)
+    cluster = _clusters(pieces, records, emissive, max_patches, int(cells[~one].sum()))
     two = np.array([r["two_sided"] for r in records], bool)[dims.rec]
     # patch ids in piece order: a gridded piece's cells (front, then back), a cluster's pair at
     # its first piece

@@ -19,8 +19,8 @@ def loose_parts(V, polygons):
     sizes = np.array([len(p) for p in polygons])
     face = np.repeat(np.arange(F), sizes)
     vid = np.concatenate([np.asarray(p, np.int64) for p in polygons])
-    _, key = np.unique(np.round(V[vid] / WELD).astype(np.int64), axis=0, return_inverse=True)
-    label = _components(face, key.reshape(-1), F)
+    key = row_ids(*np.round(V[vid] / WELD).astype(np.int64).T)
+    label = _components(face, key, F)
     _, part = np.unique(label, return_inverse=True)
     part = part.reshape(-1)
     # each part's vertices in one sort (not a pass over all vertices per part)
@@ -44,3 +44,14 @@ def _components(face, key, nf):
         if np.array_equal(new, label):
             return label
         label = new
+
+
+def row_ids(*columns):
+    """An id per row of integer columns, equal rows equal ids (np.unique(axis=0) without its
+    row-wise sort: one 1-D unique per column)."""
+    ids = np.zeros(len(columns[0]), np.int64)
+    for c in columns:
+        _, c = np.unique(np.asarray(c, np.int64), return_inverse=True)
+        _, ids = np.unique(ids * (int(c.max()) + 1 if c.size else 1) + c.reshape(-1), return_inverse=True)
+        ids = ids.reshape(-1)
+    return ids

@@ -31,7 +31,8 @@ import numpy as np
 
 from . import lights, near_field
 from .formfactors import FormFactors, per_band
-from .interpolation import LINE_TOL, CornerValues, locate, on_segment
+from .contact import LINE_TOL, on_segment
+from .interpolation import CornerValues, locate
 from .mesh import patch_sizes
 from .model import Model
 

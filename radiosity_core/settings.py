@@ -18,6 +18,7 @@ class Settings:
     patch_size: float | None = None      # absolute size in scene units; overrides patch_fraction
     element_size: float | None = None    # absolute element size; overrides elements_per_patch
     max_elements: int = 200_000          # sizes grow uniformly if the mesh would exceed this
+    max_patches: int = 8_000             # no patch smaller than the scene's area / max_patches (one side)
     hemicube_resolution: int = 48        # pixels across the top face (of one eye if there is one)
     hemicube_eyes: int = 1               # k x k hemi-cubes per patch sharing those pixels
     coarse_below: float = 0.1            # patches whose first shot is weaker than this share of the
@@ -92,12 +93,12 @@ PRESETS = {
     # 2.3 s; the furnished interior 2.93 -> 2.54 % for 1.2x the time)
     "draft": dict(patch_fraction=1 / 5, elements_per_patch=2, hemicube_resolution=32,
                   tolerance=2e-3, shadow_samples=4, direct_shadow_samples=16, sky_resolution=12,
-                  contact_refine=1),
+                  contact_refine=1, max_patches=2_000),
     "medium": dict(),
     "high": dict(patch_fraction=1 / 12, elements_per_patch=3, hemicube_resolution=96,
                  tolerance=2e-4, shadow_samples=9, direct_shadow_samples=144, coarse_below=0.02,
-                 sky_resolution=24),
+                 sky_resolution=24, max_patches=20_000),
     "reference": dict(patch_fraction=1 / 16, elements_per_patch=4, hemicube_resolution=128,
                       tolerance=2e-5, shadow_samples=16, direct_shadow_samples=256, coarse_below=0.0,
-                      direct_pair_budget=40_000_000, sky_resolution=32),
+                      direct_pair_budget=40_000_000, sky_resolution=32, max_patches=40_000),
 }
