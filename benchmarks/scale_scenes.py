@@ -37,7 +37,9 @@ from dataclasses import dataclass
 import numpy as np
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-if ROOT not in sys.path:
+try:                       # the installed (editable) radiosity_core, or one put first on PYTHONPATH
+    import radiosity_core  # noqa: F401
+except ImportError:
     sys.path.insert(0, ROOT)
 
 import radiosity_core as rc  # noqa: E402
@@ -447,9 +449,17 @@ def building(triangles=1_000_000, storeys=3, nx=4, ny=3):
 # --------------------------------------------------------------------------------------- .blend
 
 def write_blend(scene, path, name="scene"):
-    """Write a Scene as a .blend (bpy): one object per mesh, a Diffuse BSDF per material (Emission for
-    emitters), the sun as a Sun light (angle 0), point lights as Point lights, the sky as the world's
-    Background colour (strength 1). The add-on reads it back as the same scene."""
+    """Write a Scene as a .blend (bpy): see to_bpy. The add-on reads it back as the same scene (it
+    leaves out zero-area faces and decides two-sidedness itself: open meshes two-sided)."""
+    import bpy
+    to_bpy(scene, name)
+    bpy.ops.wm.save_as_mainfile(filepath=os.path.abspath(path))
+
+
+def to_bpy(scene, name="scene", single_object=False):
+    """The Scene in a fresh bpy session: one object per mesh (or one for all, single_object), a Diffuse
+    BSDF per material (Emission for emitters), the sun as a Sun light (angle 0), point lights as Point
+    lights, the sky as the world's Background colour (strength 1). Returns the mesh objects."""
     import bpy
     bpy.ops.wm.read_factory_settings(use_empty=True)
     bs = bpy.context.scene
@@ -471,7 +481,16 @@ def write_blend(scene, path, name="scene"):
             sh.inputs["Roughness"].default_value = 0.0
             nt.links.new(sh.outputs["BSDF"], out.inputs["Surface"])
         mats.append(mat)
-    for k, mesh in enumerate(scene.meshes):
+    meshes = scene.meshes
+    if single_object and len(meshes) > 1:
+        from radiosity_core.scene import Mesh
+        off = np.cumsum([0] + [len(m.vertices) for m in meshes])
+        meshes = [Mesh(np.concatenate([m.vertices for m in meshes]),
+                       np.concatenate([np.array(m.polygons, np.int64).reshape(len(m.polygons), -1) + o
+                                       for m, o in zip(meshes, off)]),
+                       np.concatenate([m.material for m in meshes]), True, 0)]
+    objects = []
+    for k, mesh in enumerate(meshes):
         tris = np.array(mesh.polygons, np.int64).reshape(len(mesh.polygons), -1)
         me = bpy.data.meshes.new(f"{name}_{k}")
         me.vertices.add(len(mesh.vertices))
@@ -486,8 +505,10 @@ def write_blend(scene, path, name="scene"):
         slot = np.searchsorted(used, mesh.material).astype(np.int32)
         me.polygons.foreach_set("material_index", slot)
         me.update(calc_edges=True)
+        me.shade_flat()         # flat faces, as the Scene means them (a mesh made like this is smooth by default)
         ob = bpy.data.objects.new(f"{name}_{k}", me)
         bs.collection.objects.link(ob)
+        objects.append(ob)
     for i, sun in enumerate(scene.sun_lights):
         ld = bpy.data.lights.new(f"sun{i}", "SUN")
         ld.energy = float(sun.strength.mean())
@@ -517,7 +538,7 @@ def write_blend(scene, path, name="scene"):
     bg.inputs["Color"].default_value = (*scene.sky, 1.0)
     bg.inputs["Strength"].default_value = 1.0
     bs.world = world
-    bpy.ops.wm.save_as_mainfile(filepath=os.path.abspath(path))
+    return objects
 
 
 def describe(scene):
