@@ -111,6 +111,7 @@ def run(scene_name, samples, tessellate=0, seeds=(1,), threads=1):
     bs = bpy.context.scene
     bs.render.threads_mode = "FIXED"          # one core, as radiosity_core's solve (the machine is shared)
     bs.render.threads = threads
+    ok = ref["clear"] if "clear" in ref.files else np.ones(len(pts), bool)   # scale_reference.clearance
     rows = []
     for n in samples:
         vals, secs = [], []
@@ -118,12 +119,12 @@ def run(scene_name, samples, tessellate=0, seeds=(1,), threads=1):
             px, dt = cycles_bake(ob, (size, size), n, seed, UV_NAME)
             vals.append(px[used])
             secs.append(dt)
-        v = np.mean(vals, axis=0)
-        rows.append(dict(samples=n, seconds=float(np.mean(secs)), nrms=point_nrms(v, ref["point"]),
-                         nrms_each=[point_nrms(x, ref["point"]) for x in vals],
-                         mean_ratio=float(v.sum() / ref["point"].sum())))
+        v = np.mean(vals, axis=0)[ok]
+        g = ref["point"][ok]
+        rows.append(dict(samples=n, seconds=float(np.mean(secs)), nrms=point_nrms(v, g),
+                         nrms_each=[point_nrms(x[ok], g) for x in vals], mean_ratio=float(v.sum() / g.sum())))
         print(json.dumps(rows[-1]), flush=True)
-    return dict(scene=scene_name, tessellate=tessellate, triangles=len(tri), points=len(pts),
+    return dict(scene=scene_name, tessellate=tessellate, triangles=len(tri), points=int(ok.sum()),
                 to_bpy_seconds=t_build, rows=rows, seeds=list(seeds))
 
 

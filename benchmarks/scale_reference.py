@@ -10,7 +10,9 @@ uniform in each triangle, at most one per face, on the front side (the side the 
 to; every face of the real scene is two-sided, so its front is as good as its back). Points whose
 front Radiance finds unlit (irradiance 0: buried in or under other geometry) are dropped and replaced
 from the same stream until N are lit; a point closer than 1 cm to an edge of its triangle is
-redrawn (an edge is where a neighbour's shadow or a contact line begins).
+redrawn (an edge is where a neighbour's shadow or a contact line begins), and so is one with other
+geometry within 1 cm along any of 512 front-hemisphere rays (clearance(): a face cutting through its
+face there). References made before that test carry a `clear` mask instead (--mark-clearance).
 
 Radiance (pyradiance 1.3.1): each face a polygon, a `plastic` of the face's grey reflectance with no
 specular part (Lambertian; Radiance's surfaces are two-sided); radiosity_core's conventions in
@@ -100,6 +102,46 @@ def candidate_points(tri, weight, rng, k):
                 break
         out[i] = x
     return faces, out
+
+
+CLEAR_RAYS = 512
+
+
+def clearance(tri, points, normals, offset, seed=0):
+    """Distance (N,) from each point to the nearest geometry along CLEAR_RAYS random directions of its
+    front hemisphere (Embree): a point on the line where another face cuts through its face reads ~0,
+    and Radiance (an origin just off the surface) and a probe of finite size then see different halves
+    of the hemisphere. Points with clearance under EDGE_MARGIN are not used."""
+    from embreex import rtcore_scene as rtcs
+    from embreex.mesh_construction import TriangleMesh
+    es = rtcs.EmbreeScene()
+    TriangleMesh(es, tri.astype(np.float32))
+    rng = np.random.default_rng(seed)
+    d = rng.normal(size=(CLEAR_RAYS, 3))
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    out = np.empty(len(points))
+    for k, (p, n) in enumerate(zip(points, normals)):
+        dk = np.where((d @ n)[:, None] < 0, -d, d)
+        res = es.run(np.tile(p + offset * n, (len(dk), 1)).astype(np.float32), dk.astype(np.float32), output=1)
+        t = np.where(res["primID"] >= 0, res["tfar"], np.inf)
+        out[k] = float(t.min())
+    return out
+
+
+def mark_clearance(name):
+    """Add `clear` (clearance >= EDGE_MARGIN) and `clearance` to an existing scale_<name>.npz."""
+    path = os.path.join(REFS, f"scale_{name}.npz")
+    ref = dict(np.load(path))
+    scene = scene_by_name(name)
+    tri = face_arrays(scene)[0]
+    meta = json.loads(str(ref["meta"]))
+    c = clearance(tri, ref["points"], ref["normals"], meta["offset_m"])
+    ref["clearance"], ref["clear"] = c, c >= EDGE_MARGIN
+    np.savez_compressed(path, **ref)
+    bad = np.flatnonzero(c < EDGE_MARGIN)
+    print(f"{name}: {len(bad)} of {len(c)} points within {EDGE_MARGIN} m of other geometry: "
+          + ", ".join(f"{int(k)} ({c[k]:.1e} m)" for k in bad))
+    return bad, c
 
 
 def radiance_text(scene, tri, rho, emit, black_backs=True):
@@ -225,10 +267,20 @@ def main():
     ap.add_argument("--replicates", type=int, default=4)
     ap.add_argument("--nproc", type=int, default=1)
     ap.add_argument("--check", action="store_true", help="the hand checks only")
+    ap.add_argument("--mark-clearance", action="store_true", help="add the clearance mask to an existing npz")
     ap.add_argument("--quick", action="store_true", help="30 points, -ad 128: a smoke run, nothing written")
     a = ap.parse_args()
     if a.quick:
         a.points, a.ad = 30, 128
+    if a.mark_clearance:
+        bad, c = mark_clearance(a.scene)
+        with open(os.path.join(REFS, "scale_reference.md"), "a") as fh:
+            fh.write(f"`--mark-clearance` on scale_{a.scene}.npz ({time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}): "
+                     f"{len(bad)} of {len(c)} points lie within {EDGE_MARGIN} m of other geometry along some of "
+                     f"{CLEAR_RAYS} front-hemisphere rays (on a line where another face cuts through theirs: Radiance "
+                     f"and a finite probe see different halves there); `clear` marks the others, which the scorers "
+                     f"use. Points: {', '.join(str(int(k)) for k in bad) or 'none'}.\n\n")
+        return
     scene = scene_by_name(a.scene)
     tri, rho, emit, two = face_arrays(scene)
     nrm, area = normals_areas(tri)
@@ -256,6 +308,8 @@ def main():
             fresh = np.sort(first)
             fresh = fresh[~np.isin(f[fresh], faces)]
             f, p = f[fresh], p[fresh]
+            ok = clearance(tri, p, nrm[f], offset) >= EDGE_MARGIN       # not on a line where another face cuts
+            f, p = f[ok], p[ok]
             # lit at all? (-ab 1 with few samples: a buried point reads 0)
             probe, _ = rtrace(octree, p, nrm[f], offset, 16, 1, 1, a.nproc, 0)
             lit = probe[:, 0].sum(1) > 0
