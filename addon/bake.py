@@ -4,6 +4,7 @@ Used by the Bake operator (stepping, through BakeJob) and by the batch command (
 """
 import math
 import os
+import threading
 import time
 from dataclasses import dataclass, field
 
@@ -64,7 +65,10 @@ class BakeJob:
     current estimate, finish() to write the final (or partial, after cancel()) result and report."""
 
     def __init__(self, scene, *, quality=None, target=None, selected_only=None, settings=None,
-                 lightmap_dir=None, texel_density=None, lightmap_content=None):
+                 lightmap_dir=None, texel_density=None, lightmap_content=None, on_stage=None, background=False):
+        """on_stage(progress): the solver's setup stages (reading faces, contact lines, patches, buried
+        points), before the first step; returning False cancels. background: the setup runs in a
+        thread while step() returns at once (the UI stays live; the message says the stage)."""
         self.t0 = time.perf_counter()
         self.scene = scene
         props = getattr(scene, "radiosity", None)
@@ -94,20 +98,62 @@ class BakeJob:
             self.writer = writeback.Writer(self.extraction)
             if not self.writer.targets:
                 raise BakeError("No mesh can take the result: " + ("; ".join(self.writer.lines) or "none is writable"))
-            try:
-                self.solver = rc.Solver(self.extraction.scene, self.settings)
-            except rc.RadiosityError as e:
-                raise BakeError(f"The scene cannot be solved: {e}") from None
-            # what the solver will simulate and why, known before the first shot (the panel shows it
-            # while the bake runs; the batch command prints it first)
-            self.plan_before = ["Plan before the bake:", *plan_lines(self.solver.plan)]
-            if props is not None:
-                props.last_report = "\n".join(self.plan_before)
+            self.solver, self.plan_before, self._setup_stage, self._setup_error = None, [], None, None
+            self.cancelled = False
+            self.done = False
+            if background:
+                self._setup_thread = threading.Thread(target=self._build_solver, args=(on_stage, True), daemon=True)
+                self._setup_thread.start()
+            else:
+                self._setup_thread = None
+                self._build_solver(on_stage)
         except BaseException:
             self._restore_previews()
             raise
-        self.cancelled = False
-        self.done = False
+
+    def _build_solver(self, on_stage, in_thread=False):
+        def stage(p):
+            self._setup_stage = p
+            if self.cancelled:
+                return False
+            return None if on_stage is None else on_stage(p)
+
+        try:
+            try:
+                self.solver = rc.Solver(self.extraction.scene, self.settings, on_stage=stage)
+            except rc.Cancelled as e:
+                raise BakeError(f"The bake was cancelled before the first shot ({e}): nothing was written") from None
+            except rc.RadiosityError as e:
+                raise BakeError(f"The scene cannot be solved: {e}") from None
+        except BakeError as e:
+            if not in_thread:
+                raise
+            self._setup_error = e
+            return
+        # what the solver will simulate and why, known before the first shot (the panel shows it
+        # while the bake runs; the batch command prints it first)
+        self.plan_before = ["Plan before the bake:", *plan_lines(self.solver.plan)]
+        if not in_thread:
+            self._show_plan()
+
+    def _show_plan(self):
+        props = getattr(self.scene, "radiosity", None)
+        if props is not None:
+            props.last_report = "\n".join(self.plan_before)
+
+    def _setting_up(self):
+        """True while the background setup runs; raises its error once it has failed."""
+        t = self._setup_thread
+        if t is None:
+            return False
+        if t.is_alive():
+            return True
+        self._setup_thread = None
+        if self._setup_error is not None:
+            self._restore_previews()
+            raise self._setup_error
+        self._show_plan()
+        return False
 
     @property
     def writes_attributes(self):
@@ -125,6 +171,14 @@ class BakeJob:
 
     # -- stepping
     def step(self, seconds=0.03):
+        if self._setting_up():
+            if self.cancelled:
+                self._setup_thread.join()
+                self._setup_thread, self.done = None, True
+                self._restore_previews()
+                raise BakeError("The bake was cancelled before the first shot: nothing was written")
+            time.sleep(min(seconds, 0.05))
+            return False
         if self.done or self.cancelled:
             return True
         try:
@@ -138,6 +192,8 @@ class BakeJob:
         """Progress in [0, 1]: the unsent energy on a log scale towards the tolerance, or the time budget."""
         if self.done:
             return 1.0
+        if self.solver is None:
+            return 0.0
         p = self.solver.progress
         tol = float(getattr(self.settings, "tolerance", 0.01) or 0.01)
         r = float(getattr(p, "residual", 1.0) or 0.0)
@@ -149,10 +205,14 @@ class BakeJob:
 
     @property
     def eta(self):
+        if self.solver is None:
+            return getattr(self._setup_stage, "eta", None)
         return getattr(self.solver.progress, "eta", None)
 
     @property
     def message(self):
+        if self.solver is None:
+            return setup_message(self._setup_stage)
         p = self.solver.progress
         eta = self.eta
         stage = getattr(p, "stage", "")
@@ -162,7 +222,7 @@ class BakeJob:
     def preview(self):
         """Write the current partial solution to the attributes (the viewport shows it); nothing for
         a lightmap-only bake (it writes no attributes)."""
-        if not self.writes_attributes:
+        if not self.writes_attributes or self.solver is None:
             return
         try:
             self.writer.write(self.solver.result())
@@ -171,7 +231,7 @@ class BakeJob:
 
     def cancel(self):
         self.cancelled = True
-        if hasattr(self.solver, "cancel"):
+        if self.solver is not None and hasattr(self.solver, "cancel"):
             self.solver.cancel()  # the core then marks its stats as cancelled
 
     def finish(self):
@@ -353,6 +413,14 @@ def _stat_lines(stats, quality, seconds):
     return lines
 
 
+def setup_message(p):
+    """The progress line of a setup stage: 'Radiosity setup: contact lines: 124,706 faces, about 4 s left'."""
+    if p is None:
+        return "Radiosity setup: starting"
+    eta = getattr(p, "eta", None)
+    return f"Radiosity setup: {p.stage}" + (f", about {eta:.0f} s left" if eta is not None else "")
+
+
 def run_bake(scene, *, quality=None, target=None, selected_only=None, progress=None,
              lightmap_dir=None, texel_density=None, lightmap_content=None, on_plan=None):
     """Bake `scene` to completion. progress(fraction, message) is called between steps; returning
@@ -362,8 +430,13 @@ def run_bake(scene, *, quality=None, target=None, selected_only=None, progress=N
     Lightmap Folder, '//lightmaps' beside the saved .blend) at texel_density texels per scene unit
     (default: the scene's; objects with their own density keep it) holding lightmap_content
     ('radiance', 'irradiance' or 'indirect'; default: the scene's)."""
+    def on_stage(p):
+        if progress is not None:
+            return progress(0.0, setup_message(p))
+        return None
+
     job = BakeJob(scene, quality=quality, target=target, selected_only=selected_only, lightmap_dir=lightmap_dir,
-                  texel_density=texel_density, lightmap_content=lightmap_content)
+                  texel_density=texel_density, lightmap_content=lightmap_content, on_stage=on_stage)
     if on_plan is not None:
         on_plan(job.plan_before)
     while not job.step(0.1):

@@ -40,7 +40,8 @@ class RADIOSITY_OT_bake(bpy.types.Operator):
     def _start(self, context):
         _object_mode(context)
         try:
-            return bake.BakeJob(context.scene, target=context.scene.radiosity.target)
+            # the solver's setup runs beside the UI: a scene of 10^5 faces takes seconds to mesh
+            return bake.BakeJob(context.scene, target=context.scene.radiosity.target, background=True)
         except bake.BakeError as e:
             self.report({"ERROR"}, str(e))
             context.scene.radiosity.last_report = f"Error: {e}"
@@ -94,6 +95,12 @@ class RADIOSITY_OT_bake(bpy.types.Operator):
             if now - self._last_preview > PREVIEW_EVERY:
                 self._job.preview()  # the viewport shows the estimate so far
                 self._last_preview = now
+        except bake.BakeError as e:   # the setup found the scene cannot be solved
+            self.report({"ERROR"}, str(e))
+            self._job.cancel()
+            self._end(context)
+            context.scene.radiosity.last_report = f"Error: {e}"
+            return {"CANCELLED"}
         except Exception as e:  # noqa: BLE001  (e.g. an object deleted while baking)
             traceback.print_exc()
             self.report({"ERROR"}, f"Radiosity bake failed: {e}")
@@ -119,6 +126,9 @@ class RADIOSITY_OT_bake(bpy.types.Operator):
         context.workspace.status_text_set(None)
         props = context.scene.radiosity
         props.is_baking, props.progress, props.progress_text = False, 0.0, ""
+        if self._job.solver is None:   # cancelled while the solver was still being set up
+            self.report({"WARNING"}, "Radiosity bake cancelled before the first shot: nothing was written")
+            return {"CANCELLED"}
         try:
             report = self._job.finish()
         except Exception as e:  # noqa: BLE001

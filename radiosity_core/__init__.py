@@ -10,11 +10,11 @@
 No bpy anywhere in this package."""
 from . import estimate
 from .analysis import Plan, analyze
-from .errors import RadiosityError
+from .errors import Cancelled, RadiosityError
 from .scene import Scene
 from .settings import PRESETS, Settings
 from .solver import Progress, Solver, solve
 from .result import Result
 from .visibility import HAVE_EMBREE
 
-__all__ = ["analyze", "Plan", "RadiosityError", "Scene", "Settings", "PRESETS", "Solver", "solve", "Result", "Progress", "HAVE_EMBREE"]
+__all__ = ["Cancelled", "analyze", "Plan", "RadiosityError", "Scene", "Settings", "PRESETS", "Solver", "solve", "Result", "Progress", "HAVE_EMBREE"]

@@ -58,19 +58,21 @@ def sun_irradiance(model, sun, points, normals, offsets):
     return g[:, None] * sun["strength"][None, :] * through, rays
 
 
-SKY_RAY_BUDGET = 1 << 24   # sky rays for one call; more points than that allows get coarser hemi-cubes
+SKY_RAY_BUDGET = 48_000_000   # sky rays for one set of points; more points get coarser hemi-cubes
 
 
-def sky_open_fraction(model, points, normals, offsets, resolution=None):
+def sky_open_fraction(model, points, normals, offsets, resolution=None, total=None):
     """Cosine-weighted fraction (N,3) of each point's hemisphere that sees the sky (a coarse
     hemi-cube), per band: sky seen through a window pane counts its transmittance. Over
     SKY_RAY_BUDGET rays (a scene of 10^5-10^6 small elements) each point gets a coarser hemi-cube,
     turned about its normal by an angle of its own position, so that neighbours' pixel errors do not
-    all fall alike and average out where the elements are interpolated."""
+    all fall alike and average out where the elements are interpolated. total: the number of
+    points of which these are a slice (the budget is the whole set's)."""
     R = resolution or model.settings.sky_resolution
-    jitter = len(points) * 3 * R * R > SKY_RAY_BUDGET
+    n = max(total or len(points), 1)
+    jitter = n * 3 * R * R > SKY_RAY_BUDGET
     if jitter:
-        R = max(4, int(np.sqrt(SKY_RAY_BUDGET / (3 * max(len(points), 1)))) // 2 * 2)
+        R = max(4, int(np.sqrt(SKY_RAY_BUDGET / (3 * n))) // 2 * 2)
     d, w, _ = hemicube.table(R)
     # the table's azimuths include the axes and diagonals, and element centres lie on the axes and
     # diagonals of their grids: turned, no ray runs exactly along a seam where two faces' element
@@ -110,12 +112,12 @@ def lamp_irradiance(model, points, normals, offsets):
     return lamps
 
 
-def lamp_and_sky_irradiance(model, points, normals, offsets):
+def lamp_and_sky_irradiance(model, points, normals, offsets, total=None):
     """Irradiance (N,3) at receiver points from the point/spot and sun lights, and (N,3) from the
     sky (None without one): what the solver's lights stage delivers, and refinement re-evaluates."""
     lamps = lamp_irradiance(model, points, normals, offsets)
     sky = None
     if np.any(model.sky > 0):
-        open_frac, _ = sky_open_fraction(model, points, normals, offsets)
+        open_frac, _ = sky_open_fraction(model, points, normals, offsets, total=total)
         sky = np.pi * model.sky[None, :] * open_frac
     return lamps, sky

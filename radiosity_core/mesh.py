@@ -9,6 +9,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import contact, parts, polygon
+from .stages import QUIET
 
 
 @dataclass
@@ -448,7 +449,7 @@ def _clusters(pieces, records, emissive, max_patches, gridded):
     return cluster
 
 
-def discretise(scene, settings, centre, scale, patch_m=None):
+def discretise(scene, settings, centre, scale, patch_m=None, stages=QUIET):
     """Split every face of `scene` into patches and elements (normalised frame). Each loose part of
     a mesh (parts.py) is sized by its own extent; an emitting part by the scene's (its direct light
     is evaluated exactly at the receivers, so its patches only stratify the shadow rays and need not
@@ -466,6 +467,7 @@ def discretise(scene, settings, centre, scale, patch_m=None):
     typical = float(np.median(extents)) if extents else 1.0
     skipped = 0
     records = []
+    stages(f"reading {scene.face_count:,} faces")
     for mi, mesh in enumerate(scene.meshes):
         V = (mesh.vertices - centre) * scale
         used = np.unique(np.concatenate(mesh.polygons)) if mesh.polygons else np.zeros(0, int)
@@ -486,10 +488,12 @@ def discretise(scene, settings, centre, scale, patch_m=None):
         if degenerate:
             skipped += degenerate
             warnings.append(f"mesh {mi}: skipped {degenerate} degenerate face(s) (zero area or fewer than 3 distinct vertices)")
+    stages(f"sizing patches: {len(records):,} faces")
     _patch_floor(records, settings.max_patches)
     _within_budget(records, settings.max_elements, warnings)
     contact_ok = len(records) <= settings.contact_max_faces
     if contact_ok:
+        stages(f"contact lines: {len(records):,} faces")
         hidden = contact.hide_coplanar(records, [emissive[r["material"]] for r in records])
         gone = {r["face"] for r in records if not r["polys"]}
         by_face = {r["face"]: r for r in records}
@@ -502,7 +506,7 @@ def discretise(scene, settings, centre, scale, patch_m=None):
     if not contact_ok:
         warnings.append(f"{len(records)} faces: more than contact_max_faces ({settings.contact_max_faces}), "
                         "contact lines are not cut (light may leak along intersections)")
-    disc = _build(records, emissive, patch_m, warnings, skipped, settings.max_patches)
+    disc = _build(records, emissive, patch_m, warnings, skipped, settings.max_patches, stages)
     if disc is None:
         return None, warnings, skipped
     disc.contact_cuts = cuts
@@ -510,7 +514,7 @@ def discretise(scene, settings, centre, scale, patch_m=None):
     return disc, warnings, skipped
 
 
-def _build(records, emissive, patch_m, warnings, skipped, max_patches=0):
+def _build(records, emissive, patch_m, warnings, skipped, max_patches=0, stages=QUIET):
     dims = _PieceDims(records)
     if not len(dims.rec):
         return None
@@ -519,6 +523,7 @@ def _build(records, emissive, patch_m, warnings, skipped, max_patches=0):
     corners = dims.corners
     nv = np.where(dims.quad, 4, 3)
     pieces = dict(rec=dims.rec, one=one, corners=corners, nv=nv)
+    stages(f"clustering {len(dims.rec):,} pieces into patches")
     cluster = _clusters(pieces, records, emissive, max_patches, int(cells[~one].sum()))
     two = np.array([r["two_sided"] for r in records], bool)[dims.rec]
     # patch ids in piece order: a gridded piece's cells (front, then back), a cluster's pair at
@@ -541,6 +546,8 @@ def _build(records, emissive, patch_m, warnings, skipped, max_patches=0):
     piece_list = [None] * len(dims.rec)
     bulk = []
     for i in range(len(dims.rec)):
+        if not i % 4096:
+            stages(f"patches and elements: {len(dims.rec):,} pieces", i / len(dims.rec))
         r = records[dims.rec[i]]
         gface, mi, mat, s_patch, m = r["face"], r["mesh"], r["material"], r["s_patch"], r["m"]
         pf = int(piece_front[i])

@@ -7,11 +7,12 @@ import numpy as np
 
 from . import mesh, sampling
 from .errors import RadiosityError
+from .stages import QUIET
 from .visibility import RayCaster
 
 
 class Model:
-    def __init__(self, scene, settings, backend="auto", patch_m=None):
+    def __init__(self, scene, settings, backend="auto", patch_m=None, stages=QUIET):
         if scene.face_count == 0:
             raise RadiosityError("the scene is empty: add at least one mesh with faces")
         # the frame comes from the vertices faces use: a loose vertex far away must not rescale it
@@ -29,7 +30,7 @@ class Model:
             raise RadiosityError("the scene has no extent: every vertex is at the same position")
         self.scale = 1.0 / diameter      # normalised length = scene length x scale
         self.settings = settings
-        disc, warnings, skipped = mesh.discretise(scene, settings, self.centre, self.scale, patch_m)
+        disc, warnings, skipped = mesh.discretise(scene, settings, self.centre, self.scale, patch_m, stages)
         if disc is None:
             raise RadiosityError(f"the scene has no usable faces: all {scene.face_count} faces are degenerate")
         self.disc = disc
@@ -44,6 +45,7 @@ class Model:
         self.tau = tau[disc.e_material]      # thin filters: light per band passing straight through
         # each ray-caster triangle lets through what its element's material does (both sides alike)
         tri_tau = self.tau[disc.geom_front[disc.tri_geom]] if np.any(self.tau > 0) else None
+        stages(f"ray caster: {len(disc.tri_verts):,} triangles")
         self.caster = RayCaster(disc.tri_verts, backend, transmittance=tri_tau)
         E = len(disc.e_area)
         # ray origins leave the surface by a distance relative to the local element, never the scene
@@ -88,7 +90,7 @@ class Model:
             back &= self.caster._opaque[np.maximum(tri, 0)]
         return back.reshape(-1, 5).sum(axis=1) >= 3
 
-    def classify_buried(self, samples_per_side=3):
+    def classify_buried(self, samples_per_side=3, stages=QUIET):
         """A sample point is buried when most rays leaving it hit the black back of one-sided faces
         (under a box resting on the floor, inside a wall that passes through it). Elements keep the
         free part: its area fraction and its centroid as the point where they receive."""
@@ -100,6 +102,7 @@ class Model:
         E, S = pts.shape[:2]
         buried = np.zeros((E, S), bool)
         for a in range(0, E, 4096):     # in slices: 5 probe rays per point would be ~6 KB per element
+            stages(f"buried points: {E:,} elements", a / E)
             b = min(a + 4096, E)
             n = np.repeat(d.e_normal[a:b], S, axis=0)
             o = pts[a:b].reshape(-1, 3) + np.repeat(self.eps[a:b], S)[:, None] * n

@@ -69,7 +69,7 @@ def element_shares(ff, src, pts, nrm):
     within LAMBERT_WITHIN of its sizes (visibility is the whole patch's)."""
     d = ff.d
     r = d.e_centroid[src][None, :, :] - pts[:, None, :]
-    r2 = np.maximum(np.einsum("nkc,nkc->nk", r, r), 1e-300)
+    r2 = np.maximum(np.einsum("nkc,nkc->nk", r, r), 1e-24)    # (1e-12 of the scene)^2: r2^2 stays finite
     cos_r = np.maximum(np.einsum("nkc,nc->nk", r, nrm), 0.0)
     cos_e = np.maximum(-np.einsum("nkc,kc->nk", r, d.e_normal[src]), 0.0)
     view = cos_r * cos_e / r2 ** 2 * (d.e_area[src] / np.pi)[None, :]

@@ -9,8 +9,6 @@ light, reusing each patch's cached form-factor row (reshooting costs no rays).
 Flux bookkeeping is float64 per band: emitted = absorbed + escaped + unsent at every step."""
 import time
 from collections import OrderedDict
-from dataclasses import dataclass
-
 import numpy as np
 
 from . import estimate, lights
@@ -21,31 +19,31 @@ from .near_field import SweepCorrection
 from .refine import contact_children, refine
 from .result import Result
 from .settings import Settings
+from .stages import Progress, Stages
 
 
-@dataclass
-class Progress:
-    shots: int
-    residual: float
-    elapsed: float
-    stage: str
-    eta: float | None = None
+LIGHTS_SLICE = 32768   # elements whose direct light one step computes
 
 
 class Solver:
     """Incremental solver: step(seconds) advances it, result() gives the current solution."""
 
-    def __init__(self, scene, settings=None, backend="auto"):
+    def __init__(self, scene, settings=None, backend="auto", on_stage=None):
+        """on_stage(progress): called during the setup (at least every second or so, with the
+        stage and its ETA); returning False cancels it (radiosity_core.Cancelled is raised)."""
         self.t_start = time.perf_counter()
         self.scene, self.backend = scene, backend
         self.settings = s = settings if settings is not None else Settings()
-        self.model = m = Model(scene, s, backend)
+        report = Stages(on_stage, self.t_start)
+        self.model = m = Model(scene, s, backend, stages=report)
         d = m.disc
+        report("planning: which effects the scene needs")
         self.plan = analyze_model(m, s)
         m.occlusion = self.plan.needs["occlusion"]
         self.buried = (0, 0)
         if self.occlusion:
-            self.buried = m.classify_buried()
+            self.buried = m.classify_buried(stages=report)
+        report(f"form factors: {len(d.p_area):,} patches, {len(d.e_area):,} elements")
         self.ff = FormFactors(m)
         E, P = len(d.e_area), len(d.p_area)
         self.area = self.ff.area
@@ -208,10 +206,14 @@ class Solver:
 
     # -- stages --------------------------------------------------------------------------------------
     def _stage_lights(self):
+        """Direct light from lamps, sun and sky onto the next slice of elements; True once all have it
+        (a slice per step, so that a scene of 10^5 elements does not freeze its caller)."""
         m, d = self.model, self.model.disc
-        alive = self.ff.alive
+        start = getattr(self, "_lights_at", 0)
+        alive = self.ff.alive[start:start + LIGHTS_SLICE]
+        self._lights_at = start + LIGHTS_SLICE
         pts, nrm, off = m.rep[alive], d.e_normal[alive], self.ff.recv_offset[alive]
-        E_irr, E_sky = lights.lamp_and_sky_irradiance(m, pts, nrm, off)
+        E_irr, E_sky = lights.lamp_and_sky_irradiance(m, pts, nrm, off, total=len(self.ff.alive))
         if E_sky is not None:
             sky_flux = E_sky[:, :self.bands] * self.area[alive, None]
             self.emitted += sky_flux.sum(axis=0)
@@ -220,6 +222,7 @@ class Solver:
         if np.any(flux > 0):
             self.emitted += flux.sum(axis=0)
             self._receive(alive, flux, direct=True)
+        return self._lights_at >= len(self.ff.alive)
 
     def _stage_emitter(self, j):
         d = self.model.disc
@@ -387,9 +390,10 @@ class Solver:
         while first or time.perf_counter() - t0 < seconds:   # at least one unit of work per call
             first = False
             if self.stage == "lights":
-                self._stage_lights()
-                self.stage_seconds["lights"] += time.perf_counter() - t0
-                self.stage = "emitters"
+                t1 = time.perf_counter()
+                if self._stage_lights():
+                    self.stage = "emitters"
+                self.stage_seconds["lights"] += time.perf_counter() - t1
             elif self.stage == "emitters":
                 t1 = time.perf_counter()
                 if self._emitter_queue:
