@@ -431,8 +431,12 @@ def run_bake(scene, *, quality=None, target=None, selected_only=None, progress=N
     (default: the scene's; objects with their own density keep it) holding lightmap_content
     ('radiance', 'irradiance' or 'indirect'; default: the scene's)."""
     def on_stage(p):
+        # the setup has no partial result to keep: only a progress that says the user asked to stop
+        # (the batch command's Ctrl+C sets its `cancel`) ends it; a False return ends the solve
         if progress is not None:
-            return progress(0.0, setup_message(p))
+            progress(0.0, setup_message(p))
+            if getattr(progress, "cancel", False):
+                return False
         return None
 
     job = BakeJob(scene, quality=quality, target=target, selected_only=selected_only, lightmap_dir=lightmap_dir,

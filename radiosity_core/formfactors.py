@@ -23,6 +23,7 @@ from . import hemicube, lambert, near_field, sampling
 from .grid import PointGrid
 
 SHADOW_TURN = 0.2     # turn of the shadow-sample lattice on a patch (radians x lattice side)
+EXACT_MEMBERS = 16   # patches of up to this many elements get exact factors summed over them
 NEAR_MAX = 2048      # receivers of one row that get exact near-field factors (the nearest)
 SHADOW_RAYS_PER_SLICE = 1 << 18   # shadow rays cast at once by one row (bounds its transient memory)
 
@@ -159,8 +160,7 @@ class FormFactors:
         F_through = None
         if points is None:
             points, normals, offsets = m.rep[ids], d.e_normal[ids], self.recv_offset[ids]
-        poly = np.broadcast_to(d.p_verts[j], (len(points), 4, 3))
-        F = lambert.point_polygon(points, normals, poly)
+        F = self._unoccluded(j, points, normals)
         rays = 0
         if self.occlusion and len(points):
             vis_idx = np.flatnonzero(F > 0)
@@ -175,6 +175,36 @@ class FormFactors:
                 for a in range(0, vis_idx.size, step):
                     rays += self._shadow_visibility(F, F_through, vis_idx[a:a + step], S, points, normals, offsets)
         return F, F_through, rays
+
+    def _unoccluded(self, j, points, normals):
+        """Lambert's factor from receiver points to patch j: to its polygon, or, for a patch of up to
+        EXACT_MEMBERS elements (a quad split into triangles, a few faces of a tessellated surface),
+        the sum over its elements' own polygons."""
+        d = self.d
+        if not self.multi[j]:
+            return lambert.point_polygon(points, normals, np.broadcast_to(d.p_verts[j], (len(points), 4, 3)))
+        members = self.members[j]
+        if len(members) <= EXACT_MEMBERS:
+            F = np.zeros(len(points))
+            for e in members:
+                F += lambert.point_polygon(points, normals, np.broadcast_to(d.e_verts[e], (len(points), 4, 3)))
+            return F
+        # many elements (a tessellated or cluttered surface: its rectangle need not lie where they
+        # do): the point-to-element kernel over them, Lambert's exact factor beside an element
+        F = np.zeros(len(points))
+        step = max(1, (1 << 20) // len(members))
+        for a in range(0, len(points), step):
+            p, n = points[a:a + step], normals[a:a + step]
+            r = d.e_centroid[members][None, :, :] - p[:, None, :]
+            r2 = np.maximum(np.einsum("nkc,nkc->nk", r, r), 1e-24)
+            cos_r = np.maximum(np.einsum("nkc,nc->nk", r, n), 0.0)
+            cos_e = np.maximum(-np.einsum("nkc,kc->nk", r, d.e_normal[members]), 0.0)
+            view = cos_r * cos_e / r2 ** 2 * (d.e_area[members] / np.pi)[None, :]
+            ni, ke = np.nonzero(r2 < (2 * d.e_size[members][None, :]) ** 2)
+            if ni.size:
+                view[ni, ke] = lambert.point_polygon(p[ni], n[ni], d.e_verts[members][ke])
+            F[a:a + step] = view.sum(axis=1)
+        return F
 
     def _shadow_visibility(self, F, F_through, vis_idx, S, points, normals, offsets):
         """Scale F[vis_idx] by the fraction of clear shadow rays from each receiver to the patch's

@@ -621,8 +621,8 @@ _ONE_TRI_LOOKUP = np.array([[[0, -1]]])
 
 def _shape_clusters(d, cluster, piece_front, two):
     """A patch of several pieces gets its centroid and mean normal from its elements, and as its
-    polygon (for exact factors and sample points) a rectangle in its mean plane, along its main
-    axes, of its own area."""
+    polygon (for sample points, and exact factors where it has many elements) a rectangle in its
+    mean plane, along its longest element edge, of its own area."""
     multi = np.zeros(len(d.p_area), bool)
     if (cluster >= 0).any():
         n_members = np.bincount(cluster[cluster >= 0])
@@ -648,10 +648,18 @@ def _shape_clusters(d, cluster, piece_front, two):
     s = slot[ep]
     rel = d.e_verts[sel] - cen[s][:, None, :]                       # (n,4,3)
     rel = rel - np.einsum("nkc,nc->nk", rel, nrm[s])[..., None] * nrm[s][:, None, :]
-    cov = np.zeros((ids.size, 3, 3))
-    np.add.at(cov, s, np.einsum("nki,nkj->nij", rel, rel))
-    _, vec = np.linalg.eigh(cov)
-    t1 = vec[:, :, 2]
+    # the rectangle's first axis along the cluster's longest element edge: a grid of quads or a
+    # quad split into triangles is then covered exactly (principal axes are arbitrary for a square)
+    ev = d.e_verts[sel]
+    edge = np.roll(ev, -1, axis=1) - ev
+    length = np.linalg.norm(edge, axis=2)
+    k = np.argmax(length, axis=1)
+    longest = edge[np.arange(len(sel)), k]
+    best = np.full(ids.size, -1.0)
+    np.maximum.at(best, s, length[np.arange(len(sel)), k])
+    pick = np.flatnonzero(length[np.arange(len(sel)), k] >= best[s])
+    t1 = np.zeros((ids.size, 3))
+    t1[s[pick]] = longest[pick]
     t1 -= np.einsum("ij,ij->i", t1, nrm)[:, None] * nrm
     t1 /= np.maximum(np.linalg.norm(t1, axis=1, keepdims=True), 1e-300)
     t2 = np.cross(nrm, t1)

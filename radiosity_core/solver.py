@@ -132,10 +132,9 @@ class Solver:
         if direct:
             self.direct[ids] += refl
             self.received_direct[ids] += flux
-        pid = self.model.disc.e_patch[ids]
-        P = len(self.p_unsent)
-        for c in range(self.bands):
-            self.p_unsent[:, c] += np.bincount(pid, weights=refl[:, c], minlength=P)
+        # only the patches that received: a pass over every patch per shot would make shooting
+        # O(patches) per shot
+        np.add.at(self.p_unsent, self.model.disc.e_patch[ids], refl)
 
     def _row(self, j, all_exact=False, coarse=False, penumbra=False):
         row = self.cache.get(j)

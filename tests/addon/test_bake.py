@@ -1,6 +1,7 @@
 """Bake end to end through the real bpy: the attribute equals the core's solution; every light type
 follows Cycles' conventions; cancel keeps a partial result; bakes and Clear touch only our data."""
 import math
+import time
 
 import numpy as np
 import pytest
@@ -152,7 +153,11 @@ def test_cancel_keeps_a_valid_partial_result(build):
         return False
 
     report = bake.run_bake(bpy.context.scene, quality="draft", progress=stop_at_once)
-    assert len(calls) == 1 and 0.0 <= calls[0][0] < 1.0
+    # the setup reports its stages first (nothing to keep there, so they do not cancel), then the
+    # first step's call cancels
+    setup = [c for c in calls if c[1].startswith("Radiosity setup:")]
+    assert setup and setup[0][1] == "Radiosity setup: reading 14 faces" and calls[:len(setup)] == setup
+    assert len(calls) == len(setup) + 1 and 0.0 <= calls[-1][0] < 1.0
     assert report.ok and report.cancelled and report.stats["cancelled"]
     assert np.mean(report.stats["residual"]) > rc.Settings.preset("draft").tolerance  # really unfinished
     values = build.corner_colors(room)
@@ -271,3 +276,37 @@ def test_bake_job_steps_previews_and_finishes(build):
     report = job.finish()
     assert report.cancelled and report.ok
     assert sorted(a.name for a in room.data.color_attributes) == ["Radiosity", "RadiosityBack"]
+
+
+def test_background_setup_keeps_the_ui_live_and_gives_the_same_bake(build):
+    """The panel's bake (issue 15): the solver is set up in a thread, step() returns at once meanwhile
+    with the stage in its message, and the bake ends as the synchronous one does."""
+    room, _patch = _lit_room(build)
+    scene = bpy.context.scene
+    job = bake.BakeJob(scene, quality="draft", background=True)
+    messages = []
+    t0 = time.perf_counter()
+    while not job.step(0.05):
+        messages.append(job.message)
+        assert time.perf_counter() - t0 < 120
+    assert job.plan_before and job.plan_before[0] == "Plan before the bake:"
+    assert scene.radiosity.last_report.splitlines()[0] == "Plan before the bake:"
+    report = job.finish()
+    ours = build.corner_colors(room).copy()
+    assert all(m.startswith("Radiosity") for m in messages)
+    sync = bake.run_bake(scene, quality="draft")
+    assert sync.stats["shots"] == report.stats["shots"]
+    np.testing.assert_allclose(build.corner_colors(room), ours, rtol=1e-6, atol=1e-9)
+
+
+def test_cancel_during_background_setup_writes_nothing(build):
+    room, _patch = _lit_room(build)
+    job = bake.BakeJob(bpy.context.scene, quality="draft", background=True)
+    job.cancel()
+    try:
+        done = job.step(0.01)
+    except bake.BakeError as e:   # the thread was still setting up: nothing to keep
+        assert "cancelled before the first shot" in str(e)
+        assert "Radiosity" not in room.data.color_attributes
+    else:                          # it had finished already: a cancelled job is done
+        assert done is True

@@ -106,3 +106,36 @@ def test_step_zero_still_makes_progress():
     for _ in range(5):
         solver.step(0.0)
     assert (solver.stage, solver.shots) != before
+
+
+def test_setup_reports_its_stages_and_can_be_cancelled(room):
+    """Issue 15: the stages before the first shot report too (a scene of 10^5 faces spends seconds
+    there), in order, and a callback returning False there cancels the setup."""
+    s, _, _ = room
+    seen = []
+    rc.Solver(s, rc.Settings.preset("draft"), on_stage=lambda p: seen.append((p.stage, p.shots, p.elapsed)))
+    stages = [x[0] for x in seen]
+    assert stages[0] == f"reading {s.face_count} faces"
+    for start in ("sizing patches", "patches and elements", "ray caster", "planning", "form factors"):
+        assert any(x.startswith(start) for x in stages), (start, stages)
+    assert [x[2] for x in seen] == sorted(x[2] for x in seen) and all(x[1] == 0 for x in seen)
+    with pytest.raises(rc.Cancelled, match="cancelled while reading"):
+        rc.Solver(s, rc.Settings.preset("draft"), on_stage=lambda p: False)
+
+
+def test_lights_stage_runs_in_slices(room, monkeypatch):
+    """The direct light from lamps and sky is computed a slice of elements per step, so one step of a
+    big scene does not freeze its caller; the sliced solve equals the unsliced one."""
+    from radiosity_core import solver as solver_module
+    s, walls, full = room
+    monkeypatch.setattr(solver_module, "LIGHTS_SLICE", 64)
+    sv = rc.Solver(s, rc.Settings.preset("draft"))
+    n_alive = len(sv.ff.alive)
+    steps = 0
+    while sv.stage == "lights":
+        sv.step(0.0)
+        steps += 1
+    assert steps == -(-n_alive // 64)
+    while not sv.step(1.0):
+        pass
+    np.testing.assert_allclose(sv.result().face_radiance, full.face_radiance, rtol=1e-9, atol=1e-12)

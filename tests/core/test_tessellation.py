@@ -1,0 +1,98 @@
+"""Issue 15's first demand, on a small scene: the solver's cost and answer follow the surfaces, not
+how finely the modeller tessellated them. A 4 x 4 x 3 m room with a 0.8 m box on its floor and a
+point lamp, each quad given as one face and again as a grid of k x k quads split into triangles:
+the tessellated scene's faces are far smaller than a draft patch, so they share patches
+(mesh._clusters) and are one element each where they are smaller than an element."""
+import numpy as np
+import pytest
+
+import radiosity_core as rc
+from radiosity_core.scenes import box_inward
+
+
+def _quads():
+    room = box_inward(0, 4, 0, 4, 0, 3)
+    box = [q[::-1] for q in box_inward(1.6, 2.4, 1.6, 2.4, 0, 0.8)]   # outward: a solid box
+    return room, box[1:]                                              # the box's floor face rests on the floor
+
+
+def _grid(q, k):
+    """Quad q (4,3) as k x k quads, each split into two triangles."""
+    u = np.linspace(0, 1, k + 1)
+    P = ((1 - u)[:, None, None] * ((1 - u)[None, :, None] * q[0] + u[None, :, None] * q[1])
+         + u[:, None, None] * ((1 - u)[None, :, None] * q[3] + u[None, :, None] * q[2]))   # (v, u, 3)
+    verts = P.reshape(-1, 3)
+    idx = np.arange((k + 1) ** 2).reshape(k + 1, k + 1)
+    a, b, c, d = idx[:-1, :-1].ravel(), idx[:-1, 1:].ravel(), idx[1:, 1:].ravel(), idx[1:, :-1].ravel()
+    return verts, np.concatenate([np.stack([a, b, c], 1), np.stack([a, c, d], 1)])
+
+
+def scene(k):
+    s = rc.Scene()
+    white = s.add_material(reflectance=(0.6,) * 3)
+    for group in _quads():
+        for q in group:
+            if k == 1:
+                s.add_mesh(q, [[0, 1, 2, 3]], material=white)
+            else:
+                s.add_mesh(*_grid(q, k), material=white)
+    s.add_point_light((1.0, 3.0, 2.5), power=(300.0,) * 3)
+    return s
+
+
+def floor_points():
+    x, y = np.meshgrid(np.linspace(0.1, 3.9, 12), np.linspace(0.1, 3.9, 12))
+    p = np.column_stack([x.ravel(), y.ravel(), np.zeros(x.size)])
+    keep = ~((np.abs(p[:, 0] - 2) < 0.45) & (np.abs(p[:, 1] - 2) < 0.45))   # not under the box
+    return p[keep]
+
+
+def _faces_at(s, pts):
+    """The face of `s` that holds each floor point (z = 0, facing up)."""
+    out = np.full(len(pts), -1)
+    for mesh in s.meshes:
+        V = mesh.vertices
+        for fi, poly in enumerate(mesh.polygons):
+            T = V[poly]
+            if not np.allclose(T[:, 2], 0) or np.cross(T[1] - T[0], T[2] - T[0])[2] <= 0:
+                continue
+            lo, hi = T.min(axis=0) - 1e-9, T.max(axis=0) + 1e-9
+            cand = np.flatnonzero((out < 0) & np.all((pts[:, :2] >= lo[:2]) & (pts[:, :2] <= hi[:2]), axis=1))
+            for i in cand:   # inside the triangle (or quad) by barycentric signs in the plane
+                q = pts[i, :2]
+                inside = all(np.cross(T[(j + 1) % len(T), :2] - T[j, :2], q - T[j, :2]) >= -1e-12 for j in range(len(T)))
+                if inside:
+                    out[i] = mesh.first_face + fi
+    assert np.all(out >= 0)
+    return out
+
+
+@pytest.fixture(scope="module")
+def solves():
+    pts = floor_points()
+    out = {}
+    for k in (1, 8):
+        s = scene(k)
+        r = rc.solve(s, rc.Settings.preset("draft"))
+        out[k] = (r, r.radiance_at(pts, _faces_at(s, pts)))
+    return out
+
+
+def test_tessellated_scene_costs_about_the_same(solves):
+    (r1, _), (r8, _) = solves[1], solves[8]
+    faces1 = sum(len(m.polygons) for m in scene(1).meshes)
+    faces8 = sum(len(m.polygons) for m in scene(8).meshes)
+    assert faces8 == 128 * faces1
+    # measured: 215 -> 239 patches, 1494 -> 1198 shots (the 0.5 m triangles share 0.8 m patches);
+    # sized per face, each triangle was a patch: 1424 patches, 9098 shots
+    assert r8.stats["patches"] <= 1.5 * r1.stats["patches"], (r1.stats["patches"], r8.stats["patches"])
+    assert r8.stats["shots"] <= 2.0 * r1.stats["shots"], (r1.stats["shots"], r8.stats["shots"])
+
+
+def test_tessellated_scene_gives_the_same_light(solves):
+    (_, v1), (_, v8) = solves[1], solves[8]
+    nrms = np.sqrt(np.mean((v8.sum(1) - v1.sum(1)) ** 2)) / v1.sum(1).mean()
+    # measured 2.4 % (mean 1.0003): the direct light is exact at each point in both, the indirect
+    # light differs by the two meshes' discretisation (draft's own error on the Cornell box is 1.7 %)
+    assert nrms < 0.03, nrms
+    assert abs(v8.sum() / v1.sum() - 1) < 0.01
