@@ -330,7 +330,7 @@ def main():
     direct = (r * E0 / np.pi).mean(1)
     nrms_noise = float(np.sqrt(np.mean(stderr ** 2)) / point.sum(1).mean())
     meta = dict(scene=a.scene, triangles=len(tri), points=len(faces), ad=a.ad, ab=a.ab, replicates=a.replicates,
-                params=" ".join(params(a.ad, a.ab, 0)), seconds=seconds, octree_seconds=t_oct, offset_m=offset,
+                params=" ".join(params(a.ad, a.ab, 0 if scene.sun_lights else 0.9)), seconds=seconds, octree_seconds=t_oct, offset_m=offset,
                 seed=SEED, made=made, noise_nrms=nrms_noise, direct_share=float(direct.sum() / point.sum()),
                 hand_check=check)
     print(json.dumps({k: v for k, v in meta.items() if k != "hand_check"}))
