@@ -14,7 +14,8 @@ averages its probe's 4 mm (a UV map on the scene's own faces would average the w
 first, it read shadowed points 2-5x too bright). The baked value is outgoing radiance (albedo x diffuse light), what
 Result.radiance_at returns.
 
-Prints, per sample count, the seconds of the bake (Cycles' own scene sync and BVH build included,
+Emitting faces emit from their front only (their back black, as radiosity_core's and the Radiance
+reference's). Prints, per sample count, the seconds of the bake (Cycles' own scene sync and BVH build included,
 measured around bpy.ops.object.bake) and the point nRMS against the Radiance reference
 (benchmarks/tables.point_nrms), on --threads render threads (default 1: radiosity_core's solve runs
 on one core too), and writes them as JSON (--json) for benchmarks/scale.py."""
@@ -105,7 +106,7 @@ def run(scene_name, samples, tessellate=0, seeds=(1,), threads=1):
         scene = ss.tessellate(scene, tessellate)
         tri = ss.face_triangles(scene)
     t0 = time.perf_counter()
-    ss.to_bpy(scene, "scale", single_object=True)
+    ss.to_bpy(scene, "scale", single_object=True, one_sided_emitters=True)
     t_build = time.perf_counter() - t0
     ob, size, used = add_probes(pts, ref["normals"], ref["rho"])
     bs = bpy.context.scene

@@ -456,10 +456,12 @@ def write_blend(scene, path, name="scene"):
     bpy.ops.wm.save_as_mainfile(filepath=os.path.abspath(path))
 
 
-def to_bpy(scene, name="scene", single_object=False):
+def to_bpy(scene, name="scene", single_object=False, one_sided_emitters=False):
     """The Scene in a fresh bpy session: one object per mesh (or one for all, single_object), a Diffuse
     BSDF per material (Emission for emitters), the sun as a Sun light (angle 0), point lights as Point
-    lights, the sky as the world's Background colour (strength 1). Returns the mesh objects."""
+    lights, the sky as the world's Background colour (strength 1). one_sided_emitters: the back of an
+    emitter black (for Cycles, whose emissive meshes emit from both sides; the add-on cannot read the
+    mix this takes, so the .blend for radiosity-bake keeps the plain Emission). Returns the mesh objects."""
     import bpy
     bpy.ops.wm.read_factory_settings(use_empty=True)
     bs = bpy.context.scene
@@ -474,7 +476,17 @@ def to_bpy(scene, name="scene", single_object=False):
             sh = nt.nodes.new("ShaderNodeEmission")
             sh.inputs["Color"].default_value = (*m.emission, 1.0)
             sh.inputs["Strength"].default_value = 1.0
-            nt.links.new(sh.outputs["Emission"], out.inputs["Surface"])
+            if one_sided_emitters:     # Cycles' emissive meshes emit from both sides; radiosity_core's, one
+                geo = nt.nodes.new("ShaderNodeNewGeometry")
+                black = nt.nodes.new("ShaderNodeBsdfDiffuse")
+                black.inputs["Color"].default_value = (0.0, 0.0, 0.0, 1.0)
+                mix = nt.nodes.new("ShaderNodeMixShader")
+                nt.links.new(geo.outputs["Backfacing"], mix.inputs[0])
+                nt.links.new(sh.outputs["Emission"], mix.inputs[1])
+                nt.links.new(black.outputs["BSDF"], mix.inputs[2])
+                nt.links.new(mix.outputs["Shader"], out.inputs["Surface"])
+            else:
+                nt.links.new(sh.outputs["Emission"], out.inputs["Surface"])
         else:
             sh = nt.nodes.new("ShaderNodeBsdfDiffuse")
             sh.inputs["Color"].default_value = (*m.reflectance, 1.0)
