@@ -181,30 +181,14 @@ class FormFactors:
         EXACT_MEMBERS elements (a quad split into triangles, a few faces of a tessellated surface),
         the sum over its elements' own polygons."""
         d = self.d
-        if not self.multi[j]:
-            return lambert.point_polygon(points, normals, np.broadcast_to(d.p_verts[j], (len(points), 4, 3)))
         members = self.members[j]
-        if len(members) <= EXACT_MEMBERS:
+        if self.multi[j] and len(members) <= EXACT_MEMBERS:
             F = np.zeros(len(points))
             for e in members:
                 F += lambert.point_polygon(points, normals, np.broadcast_to(d.e_verts[e], (len(points), 4, 3)))
             return F
-        # many elements (a tessellated or cluttered surface: its rectangle need not lie where they
-        # do): the point-to-element kernel over them, Lambert's exact factor beside an element
-        F = np.zeros(len(points))
-        step = max(1, (1 << 20) // len(members))
-        for a in range(0, len(points), step):
-            p, n = points[a:a + step], normals[a:a + step]
-            r = d.e_centroid[members][None, :, :] - p[:, None, :]
-            r2 = np.maximum(np.einsum("nkc,nkc->nk", r, r), 1e-24)
-            cos_r = np.maximum(np.einsum("nkc,nc->nk", r, n), 0.0)
-            cos_e = np.maximum(-np.einsum("nkc,kc->nk", r, d.e_normal[members]), 0.0)
-            view = cos_r * cos_e / r2 ** 2 * (d.e_area[members] / np.pi)[None, :]
-            ni, ke = np.nonzero(r2 < (2 * d.e_size[members][None, :]) ** 2)
-            if ni.size:
-                view[ni, ke] = lambert.point_polygon(p[ni], n[ni], d.e_verts[members][ke])
-            F[a:a + step] = view.sum(axis=1)
-        return F
+        # many elements: the cluster's rectangle (mesh._shape_clusters)
+        return lambert.point_polygon(points, normals, np.broadcast_to(d.p_verts[j], (len(points), 4, 3)))
 
     def _shadow_visibility(self, F, F_through, vis_idx, S, points, normals, offsets):
         """Scale F[vis_idx] by the fraction of clear shadow rays from each receiver to the patch's

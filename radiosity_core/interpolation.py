@@ -19,6 +19,7 @@ per patch, point nRMS 1.26 -> 1.06 %, two 0.56 -> 0.52 %, draft 2.53 -> 2.40 %, 
 import numpy as np
 
 from .contact import on_segment
+from . import parts
 from .mesh import patch_sizes
 
 COS_SMOOTH = np.cos(np.radians(30.0))
@@ -33,8 +34,8 @@ class CornerValues:
         pos = np.round(d.e_verts[ce, ck] * 1e9).astype(np.int64)
         sides, on_line = _contact_sides(d, ce, d.e_verts[ce, ck])
         keys = np.column_stack([d.e_mesh[ce], d.e_side[ce], d.e_material[ce], pos])
-        _, group = np.unique(keys, axis=0, return_inverse=True)
-        self._groups(d, area, ce, group.reshape(-1), sides)
+        group = parts.row_ids(*keys.T)
+        self._groups(d, area, ce, group, sides)
         mean = self._mean(values[ce])
         nxt = np.where(ck + 1 < ncorner[ce], ck + 1, 0)
         prv = np.where(ck > 0, ck - 1, ncorner[ce] - 1)
@@ -154,7 +155,7 @@ class _Edges:
         offset = a - np.einsum("ij,ij->i", a, t)[:, None] * t    # the line's point nearest the origin
         keys = np.column_stack([d.e_mesh[ce], d.e_side[ce], d.e_material[ce], np.round(n * 1e6),
                                 np.round(t * 1e9), np.round(offset * 1e9)])
-        _, line = np.unique(keys, axis=0, return_inverse=True)
+        line = parts.row_ids(*keys.T)
         side = np.einsum("ij,ij->i", d.e_centroid[ce] - a, np.cross(n, t)) > 0
         s0, s1 = np.einsum("ij,ij->i", a, t), np.einsum("ij,ij->i", b, t)
         self.s0, self.s1 = s0, s1
