@@ -3,7 +3,7 @@
 Methods (one interface):
 - hemicube (Cohen & Greenberg 1985): pixel-centre rays from the patch centre, delta form factors.
   Receivers nearer than `near_field` patch sizes, where the point-at-the-centre assumption fails
-  (REFERENCES 5.1, 5.4), get Lambert's exact receiver-to-patch factor with shadow rays instead, and
+  (docs/references.md 5.1, 5.4), get Lambert's exact receiver-to-patch factor with shadow rays instead, and
   the row is rescaled to the hemi-cube's own hit fraction (exactly 1 in a closed room), so closure
   survives the correction.
 - raytrace (Wallace et al. 1989): exact receiver-to-patch factors with shadow rays for every receiver.
@@ -280,7 +280,7 @@ class FormFactors:
         scale = 1.0
         # Lambert at each receiver's centre integrates the receiver by the midpoint rule, which is
         # off beside the patch. Where a coarse hemi-cube finds the patch enclosed (every ray hits),
-        # the row must sum to 1 exactly (REFERENCES 5.6: closure errors grow as 1/(1-rho)).
+        # the row must sum to 1 exactly (docs/references.md 5.6: closure errors grow as 1/(1-rho)).
         enclosed, black, black_absorbed, r = self._enclosure(j)
         rays += r
         if enclosed and total > 0:
@@ -326,7 +326,7 @@ class FormFactors:
     def view_of_everything(self, j, k=3):
         """Fraction of patch j's emission that lands on any surface, averaged over k x k points of
         the patch (Lambert to every face piece; exact without occlusion, 1 in a closed room).
-        Averaging over the patch, not taking its centre, avoids the proximity bias of REFERENCES 5.1."""
+        Averaging over the patch, not taking its centre, avoids the proximity bias of docs/references.md 5.1."""
         d = self.d
         if not hasattr(self, "_piece_polys"):
             self._piece_polys = np.array([pc.corners if len(pc.corners) == 4

@@ -2,7 +2,7 @@
 
 Pixel-centre rays through the hemi-cube's top and four half side faces fill exactly the item buffer
 a point-sampled z-buffer would; Embree is the rasteriser. The table is normalised to sum to 1
-(REFERENCES 5.6: an unnormalised sum 1+delta becomes a rho*delta/(1-rho) error in closed rooms)."""
+(docs/references.md 5.6: an unnormalised sum 1+delta becomes a rho*delta/(1-rho) error in closed rooms)."""
 from functools import lru_cache
 
 import numpy as np

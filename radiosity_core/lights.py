@@ -1,7 +1,7 @@
 """Direct light from point, spot and sun lights and from a uniform sky, evaluated at receiver points
 with shadow rays (shot from the source, so no hemi-cube aliasing).
 
-Cycles' conventions (DESIGN.md): a point or spot light of power P gives irradiance P/(4 pi d^2) at
+Cycles' conventions (docs/conventions.md): a point or spot light of power P gives irradiance P/(4 pi d^2) at
 normal incidence, a spot is cut off outside its cone (smoothed by its blend) and not brighter inside;
 a sun of strength S gives irradiance S on a surface facing it."""
 import numpy as np

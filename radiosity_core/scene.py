@@ -1,7 +1,7 @@
 """The input model: materials, polygon meshes, lights and sky, validated as they are added.
 
 Units: lengths in scene units; emission is emitted radiance (W sr^-1 m^-2) per band, as Cycles reads
-an Emission shader's colour x strength. Lights follow Cycles' conventions (see DESIGN.md)."""
+an Emission shader's colour x strength. Lights follow Cycles' conventions (docs/conventions.md)."""
 from dataclasses import dataclass, field
 
 import numpy as np

@@ -1,5 +1,5 @@
 """Reference scenes built with the public API: the published Cornell box, the seed article's RAY_RAD
-room and the closed unit cube of REFERENCES 2.3. Used by the demo, tests and benchmarks."""
+room and the closed unit cube of docs/references.md 2.3. Used by the demo, tests and benchmarks."""
 import numpy as np
 
 from .scene import Scene
