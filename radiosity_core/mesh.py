@@ -63,6 +63,7 @@ class Discretisation:
     contact_cuts: int = 0
     contact_lines: list = field(default_factory=list)   # (face, a, b, cutter normal): see contact.py
     p_multi: np.ndarray | None = None   # patches made of several pieces (mesh._clusters)
+    geom_closed: np.ndarray | None = None   # (G,) on a closed, consistently wound two-sided part
 
 
 def _sizes(settings, extent_mesh, scale):
@@ -463,6 +464,16 @@ def discretise(scene, settings, centre, scale, patch_m=None, stages=QUIET):
     # typical part: many small objects must not each cost as many patches as a wall (the typical
     # part, not the scene, so one huge ground plane does not coarsen everything else)
     loose = [parts.loose_parts((m.vertices - centre) * scale, m.polygons) for m in scene.meshes]
+    # two-sided meshes: which loose parts are closed, consistently wound solids (a point inside one
+    # is buried, as under a one-sided face)
+    closed = [parts.closed_parts((m.vertices - centre) * scale, m.polygons, fp) if m.two_sided and len(fp)
+              else np.zeros(len(used), bool) for m, (fp, used) in zip(scene.meshes, loose)]
+    lamps = np.array([(L.position - centre) * scale for L in scene.point_lights]).reshape(-1, 3)
+    for c, m, (fp, used) in zip(closed, scene.meshes, loose):
+        for k in np.flatnonzero(c):   # a lamp inside a closed part lights its inside
+            P = (m.vertices[used[k]] - centre) * scale
+            if np.any(np.all((lamps >= P.min(axis=0)) & (lamps <= P.max(axis=0)), axis=1)):
+                c[k] = False
     extents = [extent((m.vertices[u] - centre) * scale) for m, (_, used) in zip(scene.meshes, loose) for u in used]
     typical = float(np.median(extents)) if extents else 1.0
     skipped = 0
@@ -484,6 +495,8 @@ def discretise(scene, settings, centre, scale, patch_m=None, stages=QUIET):
                 size_ext = max(p_ext, extent(None))   # the normalised scene's own extent
             part_sizes.append(_sizes(settings, max(size_ext, 1e-9), scale) + (p_ext,))
         recs, degenerate = _face_records(mesh, mi, V, face_part, part_sizes, ext)
+        for r in recs:
+            r["closed"] = bool(closed[mi][r["part"][1]])
         records.extend(recs)
         if degenerate:
             skipped += degenerate
@@ -611,6 +624,9 @@ def _build(records, emissive, patch_m, warnings, skipped, max_patches=0, stages=
     for pc in piece_list:
         face_pieces.setdefault(pc.face, []).append(pc)
     disc = _finish(b, p_verts, p_nv, piece_list, face_pieces, warnings, skipped)
+    closed_face = np.zeros(max(r["face"] for r in records) + 1, bool)
+    closed_face[[r["face"] for r in records if r.get("closed")]] = True
+    disc.geom_closed = closed_face[disc.e_face[disc.geom_front]]
     _shape_clusters(disc, cluster, piece_front, two)
     return disc
 

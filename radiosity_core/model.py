@@ -73,7 +73,8 @@ class Model:
     # -- contact: parts of elements buried under or inside other geometry ---------------------------
     def buried_points(self, p, n, tangents=None):
         """True where points (already off their surface) are buried: most of five probe rays (the
-        normal, four at 60 degrees about it) hit the black back of a one-sided face. The probes
+        normal, four at 60 degrees about it) hit the black back of a one-sided face, or the inside of
+        a closed two-sided solid (a beam passing through a wall of a mesh read as two-sided). The probes
         turn about `tangents` (per point) when given, so they turn with the scene."""
         if tangents is None:
             tangents = np.where(np.abs(n[:, :1]) < 0.9, [[0, 1.0, 0]], [[0, 0, 1.0]])
@@ -85,7 +86,11 @@ class Model:
         tri, _ = self.caster.intersect(np.repeat(p, 5, axis=0), dirs)
         d = self.disc
         g = d.tri_geom[np.maximum(tri, 0)]
-        back = (tri >= 0) & (np.einsum("ij,ij->i", dirs, d.geom_normal[g]) > 0) & (d.geom_back[g] < 0)
+        # the black back of a one-sided face, or the inside of a closed two-sided solid
+        solid = d.geom_back[g] < 0
+        if d.geom_closed is not None:
+            solid |= d.geom_closed[g]
+        back = (tri >= 0) & (np.einsum("ij,ij->i", dirs, d.geom_normal[g]) > 0) & solid
         if self.caster.transmissive:   # behind a window pane or a see-through emitter is not inside
             back &= self.caster._opaque[np.maximum(tri, 0)]
         return back.reshape(-1, 5).sum(axis=1) >= 3

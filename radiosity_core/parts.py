@@ -55,3 +55,27 @@ def row_ids(*columns):
         _, ids = np.unique(ids * (int(c.max()) + 1 if c.size else 1) + c.reshape(-1), return_inverse=True)
         ids = ids.reshape(-1)
     return ids
+
+
+def closed_parts(V, polygons, part):
+    """Per loose part: is it a closed surface with one orientation (every edge, by vertex position,
+    used once in each direction)? A point inside such a part sees only the back of its faces."""
+    n = int(part.max()) + 1 if len(part) else 0
+    if not n:
+        return np.zeros(0, bool)
+    sizes = np.array([len(p) for p in polygons])
+    face = np.repeat(np.arange(len(polygons)), sizes)
+    vid = np.concatenate([np.asarray(p, np.int64) for p in polygons])
+    key = row_ids(*np.round(V[vid] / WELD).astype(np.int64).T)
+    nxt = np.concatenate([np.roll(key[a:a + k], -1) for a, k in zip(np.cumsum(sizes) - sizes, sizes)])
+    K = int(key.max()) + 1
+    directed = key * K + nxt
+    reverse = nxt * K + key
+    ok = key != nxt
+    uniq, count = np.unique(directed[ok], return_counts=True)
+    once = np.ones(n, bool)
+    np.logical_and.at(once, part[face[ok]], count[np.searchsorted(uniq, directed[ok])] == 1)
+    pos = np.searchsorted(uniq, reverse[ok])
+    has_reverse = (pos < len(uniq)) & (uniq[np.minimum(pos, len(uniq) - 1)] == reverse[ok])
+    np.logical_and.at(once, part[face[ok]], has_reverse)
+    return once
