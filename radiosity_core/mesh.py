@@ -457,6 +457,7 @@ def discretise(scene, settings, centre, scale, patch_m=None, stages=QUIET):
     be fine). Faces larger than a patch get a grid of patches of m x m elements; smaller ones get
     the elements their size needs (one, for a face smaller than an element) and share a patch with
     their neighbours on the same surface (_clusters)."""
+    stages(f"reading {scene.face_count:,} faces")
     emissive = np.array([np.any(m.emission > 0) for m in scene.materials]) if scene.materials else np.zeros(0, bool)
     warnings = []
     # each loose part is an object of its own (a room and the box in it are sized the same whether
@@ -478,7 +479,7 @@ def discretise(scene, settings, centre, scale, patch_m=None, stages=QUIET):
     typical = float(np.median(extents)) if extents else 1.0
     skipped = 0
     records = []
-    stages(f"reading {scene.face_count:,} faces")
+    stages(f"checking {scene.face_count:,} faces")
     for mi, mesh in enumerate(scene.meshes):
         V = (mesh.vertices - centre) * scale
         used = np.unique(np.concatenate(mesh.polygons)) if mesh.polygons else np.zeros(0, int)

@@ -9,6 +9,7 @@ light, reusing each patch's cached form-factor row (reshooting costs no rays).
 Flux bookkeeping is float64 per band: emitted = absorbed + escaped + unsent at every step."""
 import time
 from collections import OrderedDict
+
 import numpy as np
 
 from . import estimate, lights
@@ -102,6 +103,7 @@ class Solver:
         self._emitter_queue = list(self.emitter_patches)
         self._emitter_reach = {}
         self.stage = "lights"
+        self._lights_at = 0                 # next element of the lights stage (it runs in slices)
         self.done = False
         self.cancelled = False
         self.stage_seconds["setup"] = time.perf_counter() - self.t_start
@@ -208,7 +210,7 @@ class Solver:
         """Direct light from lamps, sun and sky onto the next slice of elements; True once all have it
         (a slice per step, so that a scene of 10^5 elements does not freeze its caller)."""
         m, d = self.model, self.model.disc
-        start = getattr(self, "_lights_at", 0)
+        start = self._lights_at
         alive = self.ff.alive[start:start + LIGHTS_SLICE]
         self._lights_at = start + LIGHTS_SLICE
         pts, nrm, off = m.rep[alive], d.e_normal[alive], self.ff.recv_offset[alive]
