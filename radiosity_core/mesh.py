@@ -241,15 +241,16 @@ class _PieceDims:
     its patch grid, as arrays: counting elements at any scale is then one vector expression."""
 
     def __init__(self, records):
-        rec, corners = [], []
+        rec, corners, quad = [], [], []
         for i, r in enumerate(records):
             for pts in _pieces_of(r):
                 rec.append(i)
+                quad.append(len(pts) == 4)
                 corners.append(pts if len(pts) == 4 else np.concatenate([pts, pts[2:3]]))
         self.rec = np.array(rec, int)
         C = np.array(corners, float).reshape(-1, 4, 3)
         self.corners = C
-        self.quad = np.array([len(pts) == 4 for r in records for pts in _pieces_of(r)], bool)
+        self.quad = np.array(quad, bool)
         length = np.linalg.norm(np.roll(C, -1, axis=1) - C, axis=2)     # edges 01 12 23 30
         tri_area2 = np.linalg.norm(np.cross(C[:, 1] - C[:, 0], C[:, 2] - C[:, 0]), axis=1)
         # quads: the longer of each pair of opposite edges; triangles: sqrt(2 area) and half the longest edge
@@ -316,14 +317,14 @@ def _patch_floor(records, max_patches):
 
 
 def _patch_m(patch_m, front, back, m):
-    """Elements per side for patch cells with these front (and back, or None) patch ids: the
-    preset's m, or the refined count (front and back share geometry, so a two-sided cell takes the
-    larger of its two sides')."""
+    """Elements per side for patch cells with these front (and back: None, or -1 for a one-sided
+    cell) patch ids: the preset's m, or the refined count (front and back share geometry, so a
+    two-sided cell takes the larger of its two sides')."""
     out = np.broadcast_to(np.asarray(m), np.shape(front)).copy()
     if patch_m is not None:
         out = np.maximum(out, patch_m[front])
         if back is not None:
-            out = np.maximum(out, patch_m[back])
+            out = np.where(back >= 0, np.maximum(out, patch_m[np.maximum(back, 0)]), out)
     return out
 
 
@@ -336,6 +337,13 @@ def _face_records(mesh, mi, V, face_part, part_sizes, ext):
     sizes. Triangles and convex quads, the bulk of any real mesh, are checked as arrays; other
     polygons one by one. Returns (records in face order, degenerate faces)."""
     tol_area = 1e-14 * max(ext, 1e-9) ** 2
+
+    def record(f, normal, polys, quad, area):
+        s_patch, m, p_ext = part_sizes[face_part[f]]
+        return dict(face=mesh.first_face + f, mesh=mi, part=(mi, int(face_part[f])), part_ext=p_ext,
+                    material=int(mesh.material[f]), two_sided=mesh.two_sided, s_patch=s_patch, m=m,
+                    normal=normal, polys=polys, quad=quad, area=float(area))
+
     F = len(mesh.polygons)
     out = [None] * F
     sizes = np.fromiter((len(p) for p in mesh.polygons), int, F)
@@ -359,14 +367,10 @@ def _face_records(mesh, mi, V, face_part, part_sizes, ext):
         slow.extend(fi[~ok].tolist())
         for j in np.flatnonzero(ok):
             f = int(fi[j])
-            s_patch, m, p_ext = part_sizes[face_part[f]]
-            out[f] = dict(face=mesh.first_face + f, mesh=mi, part=(mi, int(face_part[f])), part_ext=p_ext,
-                          material=int(mesh.material[f]), two_sided=mesh.two_sided, s_patch=s_patch, m=m,
-                          normal=unit[j], polys=[pts[j]], quad=k == 4, area=float(area[j]))
+            out[f] = record(f, unit[j], [pts[j]], k == 4, area[j])
     slow.extend(np.flatnonzero((sizes != 3) & (sizes != 4)).tolist())
     for f in slow:
         poly = mesh.polygons[f]
-        s_patch, m, p_ext = part_sizes[face_part[f]]
         pts, _ = polygon.drop_repeats(V[poly], poly, 1e-12 * max(ext, 1e-9))
         if len(pts) < 3:
             degenerate += 1
@@ -382,10 +386,7 @@ def _face_records(mesh, mi, V, face_part, part_sizes, ext):
         else:   # concave: triangles, each convex
             polys = [pts[t] for t in polygon.triangulate(pts, nrm)]
         polys = [q for q in polys if np.linalg.norm(polygon.newell_normal(q)) > 2e-14 * ext ** 2]
-        out[f] = dict(face=mesh.first_face + f, mesh=mi, part=(mi, int(face_part[f])), part_ext=p_ext,
-                      material=int(mesh.material[f]),
-                      two_sided=mesh.two_sided, s_patch=s_patch, m=m, normal=nrm, polys=polys, quad=len(pts) == 4,
-                      area=float(area))
+        out[f] = record(f, nrm, polys, len(pts) == 4, area)
     return [r for r in out if r is not None], degenerate
 
 
@@ -510,11 +511,9 @@ def discretise(scene, settings, centre, scale, patch_m=None, stages=QUIET):
         stages(f"contact lines: {len(records):,} faces")
         hidden = contact.hide_coplanar(records, [emissive[r["material"]] for r in records])
         gone = {r["face"] for r in records if not r["polys"]}
-        by_face = {r["face"]: r for r in records}
         for face, top in hidden:
             what = "all of it" if face in gone else "the part beneath"
             warnings.append(f"face {face}: hidden under coplanar face {top} ({what}, left out)")
-            by_face[face]["hidden"] = True
         records = [r for r in records if r["polys"]]   # wholly covered: no pieces, as a skipped face
     cuts = contact.cut_faces(records) if contact_ok else 0
     if not contact_ok:
@@ -558,59 +557,41 @@ def _build(records, emissive, patch_m, warnings, skipped, max_patches=0, stages=
     p_verts = np.zeros((P, 4, 3))
     p_nv = np.zeros(P, int)
     piece_list = [None] * len(dims.rec)
-    bulk = []
-    for i in range(len(dims.rec)):
+    # elements per side: a one-cell piece's own (one below an element), the preset's for a grid,
+    # or the refined count (front and back share geometry: the larger of the two sides')
+    m_piece = np.where(one, _patch_m(patch_m, piece_front, np.where(two, piece_front + 1, -1), m_small), dims.m)
+    bulk = np.flatnonzero(one & (m_piece == 1))
+    # patch polygons: a piece's own cells (a cluster of several pieces gets its own in _shape_clusters)
+    if bulk.size:
+        p_verts[piece_front[bulk]], p_nv[piece_front[bulk]] = corners[bulk], nv[bulk]
+        tb = bulk[two[bulk]]
+        p_verts[piece_front[tb] + 1], p_nv[piece_front[tb] + 1] = _reverse(corners[tb], nv[tb]), nv[tb]
+    for i in np.flatnonzero(~(one & (m_piece == 1))):
         if not i % 4096:
             stages(f"patches and elements: {len(dims.rec):,} pieces", i / len(dims.rec))
         r = records[dims.rec[i]]
-        gface, mi, mat, s_patch, m = r["face"], r["mesh"], r["material"], r["s_patch"], r["m"]
-        pf = int(piece_front[i])
-        if one[i]:
-            pb = pf + 1 if two[i] else None
-            mm = int(_patch_m(patch_m, np.array([pf]), None if pb is None else np.array([pb]), m_small[i])[0])
-            if first_of_cluster[i] or cluster[i] < 0:
-                pv = corners[i:i + 1]
-                p_verts[pf], p_nv[pf] = pv[0], nv[i]
-                if pb is not None:
-                    p_verts[pb] = _reverse(pv, nv[i:i + 1])[0]
-                    p_nv[pb] = nv[i]
-            if mm == 1:
-                bulk.append(i)
-                continue
-            cm = np.array([mm])
-            if dims.quad[i]:
-                ev, env, ep, _, _, starts = _quad_grid(corners[i], 1, 1, cm)
-                lookup = None
-            else:
-                ev, env, ep, _, _, starts, lookup = _tri_grid(corners[i, :3], 1, cm)
-            f, bk = b.add_with(ev, env, np.full(len(ev), pf), None if pb is None else np.full(len(ev), pb),
-                               gface, mat, mi)
-            piece_list[i] = Piece(gface, "quad" if dims.quad[i] else "tri", corners[i] if dims.quad[i] else corners[i, :3],
-                                  1, 1, cm, f[starts], None if bk is None else bk[starts], np.array([pf]), lookup)
-            continue
         q = int(cells[i])
+        fr = int(piece_front[i]) + np.arange(q)
+        back = fr + q if two[i] else None
+        cm = _patch_m(patch_m, fr, back, m_small[i] if one[i] else r["m"])
         if dims.quad[i]:
             pts = corners[i]
-            nu_p, nv_p = _quad_cells(pts, s_patch)
-            fr = pf + np.arange(q)
-            cm = _patch_m(patch_m, fr, fr + q if two[i] else None, m)
+            nu_p, nv_p = _quad_cells(pts, r["s_patch"])
             ev, env, ep, pv, pnv, starts = _quad_grid(pts, nu_p, nv_p, cm)
             lookup = None
         else:
             pts = corners[i, :3]
-            n_p = _tri_cells_count(pts, s_patch)
-            nu_p = nv_p = n_p
-            fr = pf + np.arange(q)
-            cm = _patch_m(patch_m, fr, fr + q if two[i] else None, m)
-            ev, env, ep, pv, pnv, starts, lookup = _tri_grid(pts, n_p, cm)
+            nu_p = nv_p = _tri_cells_count(pts, r["s_patch"])
+            ev, env, ep, pv, pnv, starts, lookup = _tri_grid(pts, nu_p, cm)
+        if one[i]:   # the piece itself, not its 1 x 1 grid's rounded copy
+            pv, pnv = corners[i:i + 1], nv[i:i + 1]
         p_verts[fr], p_nv[fr] = pv, pnv
-        if two[i]:
-            p_verts[fr + q], p_nv[fr + q] = _reverse(pv, pnv), pnv
-        f, bk = b.add_with(ev, env, pf + ep, pf + q + ep if two[i] else None, gface, mat, mi)
-        piece_list[i] = Piece(gface, "quad" if dims.quad[i] else "tri", pts, nu_p, nv_p, cm, f[starts],
+        if back is not None:
+            p_verts[back], p_nv[back] = _reverse(pv, pnv), pnv
+        f, bk = b.add_with(ev, env, fr[0] + ep, None if back is None else back[0] + ep, r["face"], r["material"], r["mesh"])
+        piece_list[i] = Piece(r["face"], "quad" if dims.quad[i] else "tri", pts, nu_p, nv_p, cm, f[starts],
                               None if bk is None else bk[starts], fr, lookup)
-    if bulk:   # pieces that are one element: their corners are the element, added as arrays
-        bulk = np.array(bulk)
+    if bulk.size:   # pieces that are one element: their corners are the element, added as arrays
         rr = [records[j] for j in dims.rec[bulk]]
         pf = piece_front[bulk]
         pb = np.where(two[bulk], pf + 1, -1)

@@ -16,10 +16,7 @@ def loose_parts(V, polygons):
     F = len(polygons)
     if F == 0:
         return np.zeros(0, np.int64), []
-    sizes = np.array([len(p) for p in polygons])
-    face = np.repeat(np.arange(F), sizes)
-    vid = np.concatenate([np.asarray(p, np.int64) for p in polygons])
-    key = row_ids(*np.round(V[vid] / WELD).astype(np.int64).T)
+    sizes, face, vid, key = _corners(V, polygons)
     label = _components(face, key, F)
     _, part = np.unique(label, return_inverse=True)
     part = part.reshape(-1)
@@ -28,6 +25,15 @@ def loose_parts(V, polygons):
     bounds = np.searchsorted(pv[:, 0], np.arange(int(part.max()) + 2))
     used = [pv[bounds[k]:bounds[k + 1], 1] for k in range(int(part.max()) + 1)]
     return part, used
+
+
+def _corners(V, polygons):
+    """Every polygon corner: (corners per polygon, its polygon, its vertex index, its welded
+    position's id: corners closer than WELD share one)."""
+    sizes = np.array([len(p) for p in polygons])
+    face = np.repeat(np.arange(len(polygons)), sizes)
+    vid = np.concatenate([np.asarray(p, np.int64) for p in polygons])
+    return sizes, face, vid, row_ids(*np.round(V[vid] / WELD).astype(np.int64).T)
 
 
 def _components(face, key, nf):
@@ -63,11 +69,10 @@ def closed_parts(V, polygons, part):
     n = int(part.max()) + 1 if len(part) else 0
     if not n:
         return np.zeros(0, bool)
-    sizes = np.array([len(p) for p in polygons])
-    face = np.repeat(np.arange(len(polygons)), sizes)
-    vid = np.concatenate([np.asarray(p, np.int64) for p in polygons])
-    key = row_ids(*np.round(V[vid] / WELD).astype(np.int64).T)
-    nxt = np.concatenate([np.roll(key[a:a + k], -1) for a, k in zip(np.cumsum(sizes) - sizes, sizes)])
+    sizes, face, vid, key = _corners(V, polygons)
+    start = np.repeat(np.cumsum(sizes) - sizes, sizes)
+    i = np.arange(len(key)) + 1
+    nxt = key[np.where(i < start + np.repeat(sizes, sizes), i, start)]     # each corner's next one
     K = int(key.max()) + 1
     directed = key * K + nxt
     reverse = nxt * K + key
