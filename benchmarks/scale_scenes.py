@@ -521,10 +521,15 @@ def to_bpy(scene, name="scene", single_object=False, one_sided_emitters=False):
         ob = bpy.data.objects.new(f"{name}_{k}", me)
         bs.collection.objects.link(ob)
         objects.append(ob)
+    def light(name, kind, power):
+        """A light of `kind` whose energy x colour is `power` per band."""
+        ld = bpy.data.lights.new(name, kind)
+        ld.energy = float(power.mean())
+        ld.color = tuple(power / max(power.mean(), 1e-300))
+        return ld
+
     for i, sun in enumerate(scene.sun_lights):
-        ld = bpy.data.lights.new(f"sun{i}", "SUN")
-        ld.energy = float(sun.strength.mean())
-        ld.color = tuple(sun.strength / max(sun.strength.mean(), 1e-300))
+        ld = light(f"sun{i}", "SUN", sun.strength)
         ld.angle = float(sun.angle)
         ob = bpy.data.objects.new(f"sun{i}", ld)
         z = -sun.direction                                          # a light points along its local -Z
@@ -537,9 +542,7 @@ def to_bpy(scene, name="scene", single_object=False, one_sided_emitters=False):
         ob.matrix_world = mathutils.Matrix(M.tolist())
         bs.collection.objects.link(ob)
     for i, pl in enumerate(scene.point_lights):
-        ld = bpy.data.lights.new(f"point{i}", "POINT")
-        ld.energy = float(pl.power.mean())
-        ld.color = tuple(pl.power / max(pl.power.mean(), 1e-300))
+        ld = light(f"point{i}", "POINT", pl.power)
         ld.shadow_soft_size = float(pl.radius)
         ob = bpy.data.objects.new(f"point{i}", ld)
         ob.location = tuple(pl.position)
