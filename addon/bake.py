@@ -6,27 +6,18 @@ import math
 import os
 import threading
 import time
-from dataclasses import dataclass, field
 
 import bpy
 import numpy as np
 
-from . import extract, rc, writeback
+from . import extract, rc, report, writeback
 from .extract import BakeError  # noqa: F401  (part of this module's API)
+from .report import BakeReport, plan_lines, setup_message  # noqa: F401  (part of this module's API)
 
 QUALITIES = ("draft", "medium", "high", "reference")
 TARGETS = ("VERTEX", "LIGHTMAP", "BOTH")
 CONTENTS = ("radiance", "irradiance", "indirect")
 DEFAULT_LIGHTMAP_DIR = "//lightmaps"   # beside the saved .blend
-
-
-@dataclass
-class BakeReport:
-    ok: bool                    # results were written (also when cancelled: the partial result is kept)
-    cancelled: bool
-    lines: list = field(default_factory=list)  # the plan, warnings and statistics, one human line each
-    stats: dict = field(default_factory=dict)
-    seconds: float = 0.0
 
 
 def settings_for(props, quality):
@@ -95,6 +86,7 @@ class BakeJob:
         try:
             depsgraph, view_layer = _depsgraph(scene)
             self.extraction = extract.extract(scene, depsgraph, selected_only=selected_only, view_layer=view_layer)
+            self.depsgraph = depsgraph
             self.writer = writeback.Writer(self.extraction)
             if not self.writer.targets:
                 raise BakeError("No mesh can take the result: " + ("; ".join(self.writer.lines) or "none is writable"))
@@ -253,21 +245,33 @@ class BakeJob:
         stats["cancelled"] = bool(self.cancelled or stats.get("cancelled", False))
         if self.lightmap is not None:
             stats["lightmaps"] = records
-        lines = list(self.extraction.lines) + self.notes + list(self.extraction.warnings) + list(self.writer.lines)
-        lines += _stat_lines(stats, self.quality, seconds)
-        plan = getattr(result, "plan", None)
-        if getattr(plan, "needs", None):
-            lines += ["Plan (what each decision cost or saved):", *plan_lines(plan, stats)]
-            stats["plan_reasons"] = dict(getattr(plan, "reasons", {}))
-        if self.writes_attributes:
-            lines.append(f"Wrote '{writeback.FRONT}' to {n} meshes"
-                         + (f" ('{writeback.BACK}' too on {self.writer.n_back} two-sided ones)" if self.writer.n_back else ""))
-        lines += lm_lines
-        report = BakeReport(ok=True, cancelled=stats["cancelled"], lines=lines, stats=stats, seconds=seconds)
+        lines, warnings = self._report_lines(result, stats, seconds, lm_lines)
+        report = BakeReport(ok=True, cancelled=stats["cancelled"], lines=lines, stats=stats, seconds=seconds,
+                            warnings=warnings)
         props = getattr(self.scene, "radiosity", None)
         if props is not None:
             props.last_report = "\n".join(lines)
         return report
+
+    def _report_lines(self, result, stats, seconds, lm_lines):
+        """(lines, warnings) of the finished bake, in the words of report.py."""
+        warnings = list(self.extraction.warnings) + list(self.writer.warnings)
+        warnings += report.solver_warnings(stats.get("warnings") or [], self.extraction, self.depsgraph)
+        results = []
+        if self.writes_attributes:
+            n, back = stats["meshes_written"], self.writer.n_back
+            results.append(f"Wrote '{writeback.FRONT}' to {n} meshes"
+                           + (f" ('{writeback.BACK}' too on {back} two-sided ones)" if back else ""))
+        for line in lm_lines:   # bake_objects' lines: what it wrote, else something to look at
+            (results if line.startswith(("Wrote ", "Lightmap seams")) else warnings).append(line)
+        plan = getattr(result, "plan", None)
+        plan_part = []
+        if getattr(plan, "needs", None):
+            plan_part = ["Plan (what each decision cost or saved):", *plan_lines(plan, stats)]
+            stats["plan_reasons"] = dict(getattr(plan, "reasons", {}))
+        return report.assemble(head=self.extraction.lines, notes=self.notes + list(self.writer.notes),
+                               warnings=warnings, stats_lines=report.stat_lines(stats, self.quality, seconds),
+                               plan=plan_part, results=results)
 
     def _bake_lightmaps(self, result):
         from . import lightmap_bake
@@ -348,79 +352,6 @@ def _plain(d):
     return out
 
 
-def _mean(v):
-    try:
-        return float(np.mean(v))
-    except (TypeError, ValueError):
-        return float("nan")
-
-
-def _count(v):
-    return len(v) if isinstance(v, (list, tuple)) else int(v or 0)
-
-
-def plan_lines(plan, stats=None):
-    """One line per effect of the solver's plan: on or off and why; after a bake (stats), also what
-    the decision cost or saved."""
-    out = []
-    for effect, on in plan.needs.items():
-        line = f"  {effect.replace('_', ' ')}: {'on' if on else 'off'} - {plan.reasons.get(effect, '')}"
-        cost = _effect_cost(effect, on, stats) if stats is not None else ""
-        out.append(line + (f" [{cost}]" if cost else ""))
-    return out
-
-
-def _effect_cost(effect, on, stats):
-    stage = stats.get("stage_seconds") or {}
-    if effect == "occlusion":
-        return (f"{_count(stats.get('rays')):,} rays, {stats.get('ray_seconds', 0.0):.2f} s in ray casting" if on
-                else "no ray cast: exact analytic factors")
-    if effect == "color":
-        return "3 colour bands solved" if on else "1 band solved for all three"
-    if effect == "interreflection":
-        return (f"{_count(stats.get('shots')):,} shots, {stage.get('shooting', 0.0):.2f} s" if on
-                else "one direct pass, no shooting loop")
-    if effect in ("point_lights", "sun", "sky"):
-        return f"light stage {stage.get('lights', 0.0):.2f} s" if on else "no light stage for it"
-    if effect == "refinement" and on:
-        return f"{_count(stats.get('refined_patches'))} patches refined, {stage.get('refinement', 0.0):.2f} s"
-    return ""
-
-
-def _stat_lines(stats, quality, seconds):
-    lines = []
-    head = "Cancelled: partial result kept" if stats.get("cancelled") else "Done"
-    lines.append(f"{head}: {quality} quality, {seconds:.2f} s; {stats.get('shots', 0)} shots, "
-                 f"{stats.get('patches', '?')} patches, {stats.get('elements', '?')} elements, "
-                 f"unsent {_mean(stats.get('residual', float('nan'))):.3%} of emitted")
-    e, a, x, u = (_mean(stats.get(k, float("nan"))) for k in ("emitted", "absorbed", "escaped", "unsent"))
-    if math.isfinite(e) and e > 0:
-        err = abs(e - (a + x + u)) / e
-        lines.append(f"Energy (band mean, W): emitted {e:.4g} = absorbed {a:.4g} + escaped {x:.4g} "
-                     f"+ unsent {u:.4g} (balance {err:.1e})")
-    if stats.get("estimated_error") is not None:
-        lines.append(f"Expected error for these settings: about {stats['estimated_error']:.1%} "
-                     "(on the Cornell box: a preset's measured error, else the study's fitted model)")
-    if stats.get("estimated_seconds"):
-        ratio = stats.get("estimate_ratio")
-        lines.append(f"Time estimate before the bake: {stats['estimated_seconds']:.1f} s"
-                     + (f" (took {ratio:.1f}x that)" if ratio else ""))
-    if stats.get("skipped_faces") or stats.get("contact_cuts"):
-        lines.append(f"Solver: {_count(stats.get('skipped_faces'))} degenerate faces skipped, "
-                     f"{_count(stats.get('contact_cuts'))} faces cut where objects touch or cross")
-    for w in stats.get("warnings", []) or []:
-        lines.append(f"Solver: {w}")
-    return lines
-
-
-def setup_message(p):
-    """The progress line of a setup stage: 'Radiosity setup: contact lines: 124,706 faces, about 4 s left'."""
-    if p is None:
-        return "Radiosity setup: starting"
-    eta = getattr(p, "eta", None)
-    return f"Radiosity setup: {p.stage}" + (f", about {eta:.0f} s left" if eta is not None else "")
-
-
 def run_bake(scene, *, quality=None, target=None, selected_only=None, progress=None,
              lightmap_dir=None, texel_density=None, lightmap_content=None, on_plan=None):
     """Bake `scene` to completion. progress(fraction, message) is called between steps; returning
@@ -455,14 +386,21 @@ def run_bake(scene, *, quality=None, target=None, selected_only=None, progress=N
 
 def clear(scene):
     """Remove the add-on's attributes, lightmap UV maps, lightmap images and previews from `scene`'s
-    meshes (the files on disk stay). Returns the report lines."""
+    meshes (the files on disk stay) and give linked duplicates their shared mesh back. Returns the
+    report lines."""
     from . import lightmap_bake
     names = writeback.clear(scene)
     lm = lightmap_bake.clear_lightmaps([ob for ob in scene.objects if ob.type == "MESH" and ob.data is not None
                                         and ob.data.library is None])
+    shared, kept = writeback.share_again(scene)
     lines = [f"Cleared {len(names)} meshes"] if names else []
     if lm:
         lines.append(f"Removed the lightmaps of {len(lm)} objects (the files stay on disk)")
+    if shared:
+        lines.append(f"Linked duplicates share their mesh again: {report.names(shared)}")
+    if kept:
+        lines.append(f"Kept the own mesh of {report.names(kept)}: edited since the bake, so it no longer "
+                     "matches the mesh it shared (link it again by hand, Ctrl+L > Link Object Data)")
     lines = lines or ["Nothing to clear"]
     if getattr(scene, "radiosity", None) is not None:
         scene.radiosity.last_report = "\n".join(lines)

@@ -18,9 +18,8 @@ def _object_mode(context):
 
 
 def _report_lines(op, report):
-    level = {"WARNING"} if report.cancelled else {"INFO"}
-    summary = [l for l in report.lines if l.startswith(("Done", "Cancelled"))]
-    op.report(level, summary[0] if summary else "Radiosity bake done")
+    # one line in the status bar; the whole report stays in the Last Bake panel
+    op.report({"WARNING"} if report.cancelled or report.warnings else {"INFO"}, report.status_line)
 
 
 class RADIOSITY_OT_bake(bpy.types.Operator):

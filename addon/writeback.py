@@ -13,6 +13,7 @@ from .extract import foreach
 FRONT = "Radiosity"
 BACK = "RadiosityBack"
 MARK = "radiosity_baker"  # custom property on the mesh: what this add-on wrote and what it replaced
+SHARED_FROM = "radiosity_shared_from"  # on a linked duplicate's own copy: the name of the mesh it shared
 
 
 class Writer:
@@ -20,7 +21,8 @@ class Writer:
     write(result) may be called any number of times (previews, final)."""
 
     def __init__(self, extraction):
-        self.lines = []
+        self.notes = []      # what the writer did that the user should know (report lines)
+        self.warnings = []   # meshes it could not write, and why
         self.targets = []    # (chunk, object)
         self._samples = {}   # id(chunk) -> (points, faces, base corner count) for the attribute
         chunks = [c for c in extraction.chunks if c.writable and len(c.faces)]
@@ -31,29 +33,35 @@ class Writer:
                 continue
             mesh = ob.data
             if mesh.library is not None or getattr(mesh, "override_library", None) is not None:
-                self.lines.append(f"Mesh '{mesh.name}' of '{ob.name}' is linked from a library: not written")
+                self.warnings.append(f"Mesh '{mesh.name}' of '{ob.name}' is linked from a library: not written")
                 continue
             clash = [n for n in (FRONT, BACK) if mesh.attributes.get(n) is not None and n not in _written(mesh)]
             if clash:
-                self.lines.append(f"Mesh '{mesh.name}' already has its own attribute '{clash[0]}': not overwritten "
-                                  f"(rename it to bake '{ob.name}')")
+                self.warnings.append(f"Mesh '{mesh.name}' already has its own attribute '{clash[0]}': not "
+                                     f"overwritten (rename it to bake '{ob.name}')")
                 continue
             by_mesh.setdefault(mesh.name_full, []).append((c, ob))
         made_single = []
         for users in by_mesh.values():
             for c, ob in users[1:]:
-                # Each object gets its own light; one shared mesh can hold only one.
-                ob.data = ob.data.copy()
+                # Linked duplicates are lit differently, and one mesh holds one light: each object
+                # gets its own copy while baked, tagged so that Clear gives it the shared mesh back.
                 made_single.append(ob.name)
+                ob.data = _own_copy(ob.data, ob)
             self.targets.extend(users)
         if made_single:
-            self.lines.append(f"Made mesh data single-user so each object holds its own light: {_names(made_single)}")
+            self.notes.append("Linked duplicates get their own copy of the mesh while baked, each lit where it "
+                              f"stands (Clear shares the mesh again): {_names(made_single)}")
         remapped = [ob.name for c, ob in self.targets if not c.same_topology]
         if remapped:
-            self.lines.append("Modifiers change the topology of " + _names(remapped)
+            self.notes.append("Modifiers change the topology of " + _names(remapped)
                               + ": the result is sampled at the base mesh's corners")
         for c, ob in self.targets:
             self._samples[id(c)] = _corner_samples(c, ob.data)
+
+    @property
+    def lines(self):
+        return self.notes + self.warnings
 
     def write(self, result):
         """Write (or rewrite) the attributes from `result`; returns the number of meshes written."""
@@ -192,3 +200,45 @@ def clear(scene):
         if ob.data.library is None and clear_mesh(ob.data):
             cleared.append(ob.data.name)
     return cleared
+
+
+# -- linked duplicates ------------------------------------------------------------------------------
+def _own_copy(mesh, ob):
+    copy = mesh.copy()
+    copy.name = f"{mesh.name} ({ob.name})"
+    copy[SHARED_FROM] = mesh.name
+    return copy
+
+
+def _geometry(mesh):
+    return (foreach(mesh.vertices, "co", np.float64, 3), foreach(mesh.loops, "vertex_index"),
+            foreach(mesh.polygons, "loop_total"), [m.name if m is not None else "" for m in mesh.materials])
+
+
+def _same_geometry(a, b):
+    ga, gb = _geometry(a), _geometry(b)
+    return all(x.shape == y.shape and np.array_equal(x, y) for x, y in zip(ga[:3], gb[:3])) and ga[3] == gb[3]
+
+
+def share_again(scene):
+    """Give each linked duplicate the mesh it shared before the bake (call after clearing our data
+    from its copy), and remove the copy once nothing uses it. A copy edited since (its geometry or
+    materials differ from the shared mesh's) is kept: the user's work is not thrown away.
+    Returns (names of the objects that share again, names of those that keep their copy)."""
+    shared, kept = [], []
+    for ob in scene.objects:
+        mesh = ob.data if ob.type == "MESH" else None
+        if mesh is None or mesh.library is not None or SHARED_FROM not in mesh:
+            continue
+        original = bpy.data.meshes.get(str(mesh[SHARED_FROM]))
+        if original is None:   # the shared mesh is gone: the copy is all there is
+            del mesh[SHARED_FROM]
+            continue
+        if MARK in mesh or not _same_geometry(mesh, original):
+            kept.append(ob.name)
+            continue
+        ob.data = original
+        shared.append(ob.name)
+        if mesh.users == 0:
+            bpy.data.meshes.remove(mesh)
+    return shared, kept
