@@ -37,7 +37,7 @@ test: $(STAMP) $(STAMP42)
 # The main job: bake the shipped Cornell box with the batch command, then render the baked result
 # (the Radiosity colour attribute as emission, lights off) to out/cornell_box.png.
 demo: $(STAMP)
-	$(VENV)/bin/radiosity-bake blend_scenes/cornell_box.blend --quality medium --output out
+	$(VENV)/bin/radiosity-bake blend_scenes/cornell_box.blend --quality medium --target both --output out
 	$(PY) tools/render_demo.py out/cornell_box.blend out/cornell_box.png
 
 # Benchmark-only pins (pyradiance, for the Radiance cross-check) go into .venv on top of the lock file.

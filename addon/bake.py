@@ -10,14 +10,12 @@ import time
 import bpy
 import numpy as np
 
-from . import extract, rc, report, writeback
+from . import baked_copies, defaults, extract, rc, report, writeback
 from .extract import BakeError  # noqa: F401  (part of this module's API)
 from .report import BakeReport, plan_lines, setup_message  # noqa: F401  (part of this module's API)
 
-QUALITIES = ("draft", "medium", "high", "reference")
-TARGETS = ("VERTEX", "LIGHTMAP", "BOTH")
-CONTENTS = ("radiance", "irradiance", "indirect")
-DEFAULT_LIGHTMAP_DIR = "//lightmaps"   # beside the saved .blend
+QUALITIES, TARGETS, CONTENTS = defaults.QUALITIES, defaults.TARGETS, defaults.CONTENTS
+DEFAULT_LIGHTMAP_DIR = defaults.LIGHTMAP_DIR
 
 
 def settings_for(props, quality):
@@ -63,8 +61,8 @@ class BakeJob:
         self.t0 = time.perf_counter()
         self.scene = scene
         props = getattr(scene, "radiosity", None)
-        quality = quality or (props.quality if props is not None else "medium")
-        target = (target or (props.target if props is not None else "VERTEX")).upper()
+        quality = quality or (props.quality if props is not None else defaults.QUALITY)
+        target = (target or (props.target if props is not None else defaults.TARGET)).upper()
         if target not in TARGETS:
             raise BakeError(f"Unknown target '{target}': use one of {', '.join(t.lower() for t in TARGETS)}")
         if selected_only is None:
@@ -73,6 +71,11 @@ class BakeJob:
         self.target = target
         self.settings = settings if settings is not None else settings_for(props, quality)
         self.notes = []
+        from .properties import retire_unknown_roles
+        retired = retire_unknown_roles(scene.objects)
+        if retired:
+            self.notes.append(f"Role 'Receive Only' no longer exists (it was always baked as Normal): "
+                              f"{report.names(retired)} set to Normal")
         self.lightmap = None
         if target in ("LIGHTMAP", "BOTH"):
             self.lightmap = lightmap_options(props, lightmap_dir=lightmap_dir, texel_density=texel_density,
@@ -83,9 +86,12 @@ class BakeJob:
         self.previewed = [ob.name for ob in scene.objects if ob.get(lightmap_bake.PREVIEW_STATE) is not None]
         for name in self.previewed:
             lightmap_bake.disable_preview(bpy.data.objects[name])
+        self.copies = []
         try:
             depsgraph, view_layer = _depsgraph(scene)
             self.extraction = extract.extract(scene, depsgraph, selected_only=selected_only, view_layer=view_layer)
+            # text, curves, instances, topology-changing modifiers: a baked copy takes the result
+            self.copies = baked_copies.create(scene, self.extraction)
             self.depsgraph = depsgraph
             self.writer = writeback.Writer(self.extraction)
             if not self.writer.targets:
@@ -100,6 +106,7 @@ class BakeJob:
                 self._setup_thread = None
                 self._build_solver(on_stage)
         except BaseException:
+            self._remove_copies()
             self._restore_previews()
             raise
 
@@ -142,6 +149,7 @@ class BakeJob:
             return True
         self._setup_thread = None
         if self._setup_error is not None:
+            self._remove_copies()
             self._restore_previews()
             raise self._setup_error
         self._show_plan()
@@ -150,6 +158,12 @@ class BakeJob:
     @property
     def writes_attributes(self):
         return self.target in ("VERTEX", "BOTH")
+
+    def _remove_copies(self):
+        # a bake that writes nothing leaves no baked copies (their originals are shown again)
+        if self.copies:
+            baked_copies.remove(self.scene)
+            self.copies = []
 
     def _restore_previews(self):
         from . import lightmap_bake
@@ -167,6 +181,7 @@ class BakeJob:
             if self.cancelled:
                 self._setup_thread.join()
                 self._setup_thread, self.done = None, True
+                self._remove_copies()
                 self._restore_previews()
                 raise BakeError("The bake was cancelled before the first shot: nothing was written")
             time.sleep(min(seconds, 0.05))
@@ -301,10 +316,10 @@ def lightmap_options(props, *, lightmap_dir=None, texel_density=None, content=No
     def get(name, default):
         return getattr(props, name, default) if props is not None else default
 
-    density = float(texel_density if texel_density is not None else get("texel_density", 32.0))
+    density = float(texel_density if texel_density is not None else get("texel_density", defaults.TEXEL_DENSITY))
     if not (density > 0 and math.isfinite(density)):
         raise BakeError(f"Texel density must be a positive number of texels per unit, not {density:g}")
-    content = (content or get("lightmap_content", "radiance")).lower()
+    content = (content or get("lightmap_content", defaults.LIGHTMAP_CONTENT)).lower()
     if content not in CONTENTS:
         raise BakeError(f"Unknown lightmap content '{content}': use one of {', '.join(CONTENTS)}")
     folder = lightmap_dir if lightmap_dir else (get("lightmap_dir", "") or DEFAULT_LIGHTMAP_DIR)
@@ -393,9 +408,12 @@ def clear(scene):
     lm = lightmap_bake.clear_lightmaps([ob for ob in scene.objects if ob.type == "MESH" and ob.data is not None
                                         and ob.data.library is None])
     shared, kept = writeback.share_again(scene)
+    copies = baked_copies.remove(scene)
     lines = [f"Cleared {len(names)} meshes"] if names else []
     if lm:
         lines.append(f"Removed the lightmaps of {len(lm)} objects (the files stay on disk)")
+    if copies:
+        lines.append(f"Removed {len(copies)} baked copies and showed what they stood for again")
     if shared:
         lines.append(f"Linked duplicates share their mesh again: {report.names(shared)}")
     if kept:

@@ -39,10 +39,25 @@ import tempfile
 import time
 
 PROG = "radiosity-bake"
-QUALITIES = ("draft", "medium", "high", "reference")
-TARGETS = ("vertex", "lightmap", "both")
-CONTENTS = ("radiance", "irradiance", "indirect")
 PACKAGE = "radiosity_baker"  # the extension id (blender_manifest.toml)
+
+
+def _load_defaults():
+    """addon/defaults.py, the settings the panel shares: from this package, or (run as a script)
+    from the file beside this one."""
+    if __package__:
+        return importlib.import_module(__package__ + ".defaults")
+    path = os.path.join(os.path.dirname(os.path.abspath(__file__)), "defaults.py")
+    spec = importlib.util.spec_from_file_location(PACKAGE + "_defaults", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+DEFAULTS = _load_defaults()
+QUALITIES = DEFAULTS.QUALITIES
+TARGETS = tuple(t.lower() for t in DEFAULTS.TARGETS)
+CONTENTS = DEFAULTS.CONTENTS
 
 # First bytes of a .blend: plain, gzip-compressed (Blender < 3.0) or zstd-compressed (3.0+).
 BLEND_MAGIC = (b"BLENDER", b"\x1f\x8b", b"\x28\xb5\x2f\xfd")
@@ -63,16 +78,19 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("input", metavar="INPUT.blend", nargs="?",
                         help="the .blend file to bake (inside Blender: defaults to the open file)")
-    parser.add_argument("--target", choices=TARGETS, default="both",
+    d = DEFAULTS
+    parser.add_argument("--target", choices=TARGETS, default=d.TARGET.lower(),
                         help="what the bake writes: the 'Radiosity' colour attribute (vertex), one "
-                             "<object>_radiosity.exr per mesh in DIR (lightmap) or both (default: both)")
-    parser.add_argument("--quality", choices=QUALITIES, default="medium",
-                        help="quality preset (default: medium)")
-    parser.add_argument("--texel-density", metavar="N", type=_positive_float, default=32.0,
-                        help="lightmap texels per scene unit (default: 32; objects with their own density keep it)")
-    parser.add_argument("--lightmap-content", choices=CONTENTS, default="radiance",
+                             "<object>_radiosity.exr per mesh in DIR (lightmap) or both "
+                             f"(default: {d.TARGET.lower()}, as the panel's)")
+    parser.add_argument("--quality", choices=QUALITIES, default=d.QUALITY,
+                        help=f"quality preset (default: {d.QUALITY})")
+    parser.add_argument("--texel-density", metavar="N", type=_positive_float, default=d.TEXEL_DENSITY,
+                        help=f"lightmap texels per scene unit (default: {d.TEXEL_DENSITY:g}; objects with their "
+                             "own density keep it)")
+    parser.add_argument("--lightmap-content", choices=CONTENTS, default=d.LIGHTMAP_CONTENT,
                         help="what lightmap texels hold: outgoing radiance, irradiance (no albedo) or "
-                             "indirect light only (default: radiance)")
+                             f"indirect light only (default: {d.LIGHTMAP_CONTENT})")
     parser.add_argument("--output", metavar="DIR",
                         help="folder for the results (default: <name>_radiosity beside the input)")
     parser.add_argument("--save-blend", metavar="PATH",

@@ -120,6 +120,8 @@ class OBJECT_PT_radiosity(_PropertiesPanel, bpy.types.Panel):
         layout.use_property_split = True
         layout.active = context.object.radiosity.include
         layout.prop(context.object.radiosity, "role")
+        if context.object.radiosity.role == "":   # 'Receive Only' from an older file
+            layout.label(text="Role 'Receive Only' is gone: baked as Normal", icon="INFO")
         if context.object.type == "MESH":
             layout.prop(context.object.radiosity, "texel_density", text="Lightmap Density")
             layout.prop(context.object.radiosity, "bake_see_through")

@@ -2,7 +2,7 @@
 import bpy
 from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty, PointerProperty, StringProperty
 
-from . import rc
+from . import defaults, rc
 
 QUALITY_ITEMS = [
     ("draft", "Draft", "Fast preview: coarse elements, few shadow rays"),
@@ -30,6 +30,27 @@ METHOD_ITEMS = [
 ]
 
 
+# The numbers are what a .blend stores: 1 was 'Receive Only' (it did nothing, baked as Normal), and is
+# left unused so that older files keep their Shadow Only objects; BakeJob maps a stored 1 to Normal.
+ROLE_ITEMS = [
+    ("NORMAL", "Normal", "Receives, reflects and casts light", 0),
+    ("SHADOW_ONLY", "Shadow Only", "Casts shadows, reflects nothing and gets no result", 2),
+]
+ROLES = tuple(r[0] for r in ROLE_ITEMS)
+
+
+def retire_unknown_roles(objects):
+    """Set Normal on objects whose stored role no longer exists ('Receive Only' from older files);
+    returns their names."""
+    fixed = []
+    for ob in objects:
+        settings = getattr(ob, "radiosity", None)
+        if settings is not None and ob.library is None and settings.role not in ROLES:
+            settings.role = "NORMAL"
+            fixed.append(ob.name)
+    return fixed
+
+
 def fill_advanced_from_preset(props):
     """Copy the preset's values into the Advanced settings (the operator 'Copy from Preset' calls it):
     an explicit step, so that changing the preset never overwrites values the user typed."""
@@ -47,7 +68,7 @@ def fill_advanced_from_preset(props):
 
 def _medium():
     try:
-        return rc.Settings.preset("medium")
+        return rc.Settings.preset(defaults.QUALITY)
     except Exception:  # noqa: BLE001  (defaults below are only a starting point)
         return None
 
@@ -56,9 +77,9 @@ _M = _medium()  # the default preset: the Advanced panel starts from its values
 
 
 class RadiositySceneSettings(bpy.types.PropertyGroup):
-    quality: EnumProperty(name="Quality", items=QUALITY_ITEMS, default="medium",
+    quality: EnumProperty(name="Quality", items=QUALITY_ITEMS, default=defaults.QUALITY,
                           description="Quality preset")
-    target: EnumProperty(name="Target", items=TARGET_ITEMS, default="VERTEX",
+    target: EnumProperty(name="Target", items=TARGET_ITEMS, default=defaults.TARGET,
                          description="What the bake writes")
     selection: EnumProperty(
         name="Objects",
@@ -88,15 +109,15 @@ class RadiositySceneSettings(bpy.types.PropertyGroup):
                                description="Stop after this many seconds (0 = no limit)")
 
     # Lightmaps (targets LIGHTMAP and BOTH)
-    lightmap_dir: StringProperty(name="Lightmap Folder", default="//lightmaps", subtype="DIR_PATH",
+    lightmap_dir: StringProperty(name="Lightmap Folder", default=defaults.LIGHTMAP_DIR, subtype="DIR_PATH",
                                  description="Where <object>_radiosity.exr files go ('//' is the saved .blend's folder)")
-    texel_density: FloatProperty(name="Texel Density", default=32.0, min=0.01, soft_min=1.0, soft_max=512.0,
+    texel_density: FloatProperty(name="Texel Density", default=defaults.TEXEL_DENSITY, min=0.01, soft_min=1.0, soft_max=512.0,
                                  description="Lightmap texels per scene unit (objects can set their own)")
     lightmap_padding: IntProperty(name="Padding", default=4, min=0, max=64,
                                   description="Texels between charts, filled from their chart (dilation)")
     lightmap_max_size: IntProperty(name="Max Size", default=4096, min=16, max=16384,
                                    description="Largest lightmap width or height; the density drops to fit")
-    lightmap_content: EnumProperty(name="Content", items=CONTENT_ITEMS, default="radiance",
+    lightmap_content: EnumProperty(name="Content", items=CONTENT_ITEMS, default=defaults.LIGHTMAP_CONTENT,
                                    description="What a texel stores")
     lightmap_float: BoolProperty(name="Full Float", default=False,
                                  description="32-bit float EXR instead of half float")
@@ -115,13 +136,7 @@ class RadiositySceneSettings(bpy.types.PropertyGroup):
 class RadiosityObjectSettings(bpy.types.PropertyGroup):
     include: BoolProperty(name="Include", default=True,
                           description="Take part in the bake (cast, reflect, emit and receive light)")
-    role: EnumProperty(
-        name="Role",
-        items=[("NORMAL", "Normal", "Receives, reflects and casts light"),
-               ("RECEIVE_ONLY", "Receive Only",
-                "Gets a result; the solver cannot stop it lighting others, so it is baked as Normal (reported)"),
-               ("SHADOW_ONLY", "Shadow Only", "Casts shadows, reflects nothing and gets no result")],
-        default="NORMAL")
+    role: EnumProperty(name="Role", items=ROLE_ITEMS, default="NORMAL")
     texel_density: FloatProperty(name="Texel Density", default=0.0, min=0.0, soft_max=512.0,
                                  description="This object's lightmap texels per scene unit (0 = the scene's)")
     bake_see_through: BoolProperty(

@@ -50,8 +50,8 @@ class Writer:
                 ob.data = _own_copy(ob.data, ob)
             self.targets.extend(users)
         if made_single:
-            self.notes.append("Linked duplicates get their own copy of the mesh while baked, each lit where it "
-                              f"stands (Clear shares the mesh again): {_names(made_single)}")
+            self.notes.append("Linked duplicates made single-user while baked, each lit where it stands "
+                              f"(Clear shares their mesh again): {_names(made_single)}")
         remapped = [ob.name for c, ob in self.targets if not c.same_topology]
         if remapped:
             self.notes.append("Modifiers change the topology of " + _names(remapped)

@@ -209,9 +209,8 @@ def test_default_output_beside_the_input(build, tmp_path):
     proc = run(src, "--quality", "draft")
     assert proc.returncode == 0, proc.stderr[-3000:]
     out_dir = tmp_path / "box_radiosity"
-    # the default target is both: the lightmaps go there too, one per mesh
-    assert sorted(p.name for p in out_dir.iterdir()) == \
-        ["Floor_radiosity.exr", "Lamp_radiosity.exr", "box.blend", "box_report.txt"]
+    # the default target is the panel's (addon/defaults.py), the colour attribute: no lightmaps
+    assert sorted(p.name for p in out_dir.iterdir()) == ["box.blend", "box_report.txt"]
 
 
 def test_runs_as_a_blender_script(build, tmp_path):

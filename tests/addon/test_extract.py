@@ -280,14 +280,6 @@ def test_curves_and_text_cast_light_but_get_no_attribute(build):
     assert len(sign.tris) > 0 and not sign.writable
 
 
-def test_receive_only_is_baked_as_normal_and_said_so(build):
-    _sun()
-    build.grid("Floor", 4.0, 2).radiosity.role = "RECEIVE_ONLY"
-    ex = _extract()
-    assert _chunk(ex, "Floor").writable
-    assert any("Receive-only" in w and "'Floor'" in w for w in ex.warnings)
-
-
 def _two_quads(build, materials=(), material_index=None):
     verts = [(0, 0, 0), (1, 0, 0), (2, 0, 0), (0, 1, 0), (1, 1, 0), (2, 1, 0)]
     return build.mesh("Pair", verts, [(0, 1, 4, 3), (1, 2, 5, 4)], materials, material_index)

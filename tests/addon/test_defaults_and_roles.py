@@ -1,0 +1,69 @@
+"""The panel and the batch command share their defaults (addon/defaults.py), and the retired role
+'Receive Only' (it did nothing) is gone without breaking the files that stored it."""
+import pytest
+
+bpy = pytest.importorskip("bpy")
+
+from addon import bake, cli, defaults, properties  # noqa: E402
+
+
+def test_panel_and_batch_command_share_their_defaults(clean):
+    props = clean.radiosity
+    args = cli.build_parser().parse_args(["x.blend"])
+    assert args.target.upper() == props.target == defaults.TARGET
+    assert args.quality == props.quality == defaults.QUALITY
+    assert args.texel_density == pytest.approx(props.texel_density) and props.texel_density == defaults.TEXEL_DENSITY
+    assert args.lightmap_content == props.lightmap_content == defaults.LIGHTMAP_CONTENT
+    assert props.lightmap_dir == defaults.LIGHTMAP_DIR
+    # and a bake of a scene without settings (a script's) takes the same
+    assert bake.BakeJob.__init__.__defaults__ is None   # nothing hard-coded in the signature
+    assert f"default: {defaults.TARGET.lower()}" in cli.build_parser().format_help()
+
+
+def test_receive_only_is_no_longer_offered(clean):
+    ob = bpy.data.objects.new("Empty", None)
+    items = {i.identifier for i in ob.radiosity.bl_rna.properties["role"].enum_items}
+    assert items == {"NORMAL", "SHADOW_ONLY"}
+    with pytest.raises(TypeError):
+        ob.radiosity.role = "RECEIVE_ONLY"
+
+
+class _OldObjectSettings(bpy.types.PropertyGroup):
+    """object.radiosity as the add-on defined it before the role was retired."""
+    role: bpy.props.EnumProperty(
+        name="Role", default="NORMAL",
+        items=[("NORMAL", "Normal", ""), ("RECEIVE_ONLY", "Receive Only", ""), ("SHADOW_ONLY", "Shadow Only", "")])
+
+
+def _old_file(build, path):
+    """A .blend written with the old role property: a floor 'Receive Only', a blocker 'Shadow Only'."""
+    import addon
+    floor = build.grid("Floor", 4.0, 2, material=build.material("Grey"))
+    blocker = build.cube("Blocker", (0.0, 0.0, 1.0), 0.3)
+    build.light("Sun", "SUN", energy=1.0)
+    names = (floor.name, blocker.name)
+    addon.unregister()
+    try:
+        bpy.utils.register_class(_OldObjectSettings)
+        bpy.types.Object.radiosity = bpy.props.PointerProperty(type=_OldObjectSettings)
+        bpy.data.objects[names[0]].radiosity.role = "RECEIVE_ONLY"
+        bpy.data.objects[names[1]].radiosity.role = "SHADOW_ONLY"
+        bpy.ops.wm.save_as_mainfile(filepath=str(path))
+        del bpy.types.Object.radiosity
+        bpy.utils.unregister_class(_OldObjectSettings)
+    finally:
+        addon.register()
+    bpy.ops.wm.open_mainfile(filepath=str(path), load_ui=False)
+    return [bpy.data.objects[n] for n in names]
+
+
+def test_an_old_files_receive_only_loads_and_bakes_as_normal_with_a_report_line(build, tmp_path):
+    floor, blocker = _old_file(build, tmp_path / "old.blend")
+    assert floor.radiosity.role not in properties.ROLES      # the stored value names no item now
+    assert blocker.radiosity.role == "SHADOW_ONLY"           # the numbers kept the other roles
+    report = bake.run_bake(bpy.context.scene, quality="draft")
+    assert floor.radiosity.role == "NORMAL"
+    line = next(line for line in report.lines if "Receive Only" in line)
+    assert "'Floor'" in line and "Normal" in line and "'Blocker'" not in line
+    assert "Radiosity" in floor.data.color_attributes
+    assert "Radiosity" not in blocker.data.color_attributes   # still Shadow Only: no result
