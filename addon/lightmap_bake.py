@@ -71,6 +71,11 @@ def unwrap_chunk(chunk, mesh, texel_density, padding=4, max_size=4096, back=None
     topology) into a Layout. Charts never cross sharp edges, UV seams or material boundaries; the
     back sides of a two-sided mesh get charts of their own in the same atlas (back=False leaves
     them out: a back that no light reaches needs no texels)."""
+    return _core("lightmap").run(iter_unwrap_chunk(chunk, mesh, texel_density, padding, max_size, back))
+
+
+def iter_unwrap_chunk(chunk, mesh, texel_density, padding=4, max_size=4096, back=None):
+    """unwrap_chunk as a generator: yields None while xatlas works, returns the Layout."""
     two = bool(chunk.two_sided) if back is None else bool(back and chunk.two_sided)
     unwrap = _core("unwrap")
     loop_start, loop_total, corner_vert, mat, edges, cut = _mesh_topology(mesh)
@@ -87,8 +92,8 @@ def unwrap_chunk(chunk, mesh, texel_density, padding=4, max_size=4096, back=None
     sides = unwrap.add_back_sides(polys_c, region, two, triangles=chunk.tris, tri_polygon=chunk.tri_poly)
     # the unwrap's vertices are the mesh's corners (a back corner is its input corner: same place)
     verts = np.asarray(chunk.world, np.float64)
-    uw = unwrap.unwrap(verts, sides.polygons, sides.region, texel_density=texel_density, padding=padding, max_size=max_size,
-                       triangles=sides.triangles, tri_polygon=sides.tri_polygon)
+    uw = yield from unwrap.iter_unwrap(verts, sides.polygons, sides.region, texel_density=texel_density, padding=padding,
+                                       max_size=max_size, triangles=sides.triangles, tri_polygon=sides.tri_polygon)
     T = len(chunk.tris)
     tri_faces = chunk.faces.start + sides.tri_source
     tri_sides = np.where(np.arange(len(sides.tri_source)) < T, 1, -1)
@@ -140,11 +145,16 @@ def layout_from_uv(chunk, mesh):
 
 def bake_chunk(result, layout, quantity="radiance", **options):
     """The lightmap (radiosity_core.lightmap.Lightmap) of one Layout from a core Result."""
+    return _core("lightmap").run(iter_bake_chunk(result, layout, quantity, **options))
+
+
+def iter_bake_chunk(result, layout, quantity="radiance", **options):
+    """bake_chunk as a generator: yields the fraction done, returns the Lightmap."""
     if quantity not in CONTENTS:
         raise rc.RadiosityError(f"lightmap content {quantity!r} is not one of {', '.join(CONTENTS)}")
     lightmap = _core("lightmap")
-    return lightmap.bake(result, layout.unwrap, layout.vertices, quantity=quantity,
-                         tri_faces=layout.tri_faces, tri_sides=layout.tri_sides, **options)
+    return (yield from lightmap.iter_bake(result, layout.unwrap, layout.vertices, quantity=quantity,
+                                          tri_faces=layout.tri_faces, tri_sides=layout.tri_sides, **options))
 
 
 def _ensure_oiio():
@@ -383,41 +393,98 @@ def _back_is_lit(result, chunk, content):
     return bool(back.max(initial=0.0) > 1e-6 * max(front.max(initial=0.0), 1e-30))
 
 
-def bake_objects(result, targets, directory, *, texel_density=32.0, padding=4, max_size=4096,
-                 content="radiance", half=True, preview=False, samples=3, stitch_across=True,
-                 unwrap_again=False, rgbm_range=None, skip_dark_backs=True):
-    """Lightmaps for writeback.Writer.targets [(chunk, object)] after a solve: unwrap each object,
-    evaluate its texels, write `<object>_radiosity.exr` into `directory`, set `RadiosityUV` and load
-    the image (and show the preview if asked). Edges where two objects meet are stitched across
-    their images (stitch_across). A mesh that already has RadiosityUV from an earlier bake keeps it
-    (the density then comes from that layout) unless unwrap_again. `texel_density` is one number
-    for all objects or a function object -> density (per-object overrides). With rgbm_range, an
-    8-bit RGBM PNG (<object>_radiosity.png, decode (rgb * a)^2 * range) is written next to each EXR.
-    Two-sided meshes whose back no light reaches (the outside of a closed room) get no back charts
-    (skip_dark_backs): their back faces are black in the preview.
-    Returns (records, report lines); a record is a dict with object,
-    path, image, size, charts, texel_density, texels, seconds per stage and seam_jump."""
+@dataclass
+class Progress:
+    """What iter_bake_objects yields between steps: `phase` says what it is doing ('unwrapping
+    Floor', 'texels Floor', 'seams', 'writing Floor_radiosity.exr'), `fraction` how much of the
+    whole lightmap phase is done (0..1). `records` and `lines` are the lists being filled (the
+    same objects in every Progress and in the return value), so a caller that stops early knows
+    what was written."""
+    phase: str
+    fraction: float
+    records: list
+    lines: list
+
+
+def bake_objects(result, targets, directory, **options):
+    """Every step of iter_bake_objects at once: returns (records, report lines)."""
+    return _core("lightmap").run(iter_bake_objects(result, targets, directory, **options))
+
+
+def iter_bake_objects(result, targets, directory, *, texel_density=32.0, padding=4, max_size=4096,
+                      content="radiance", half=True, preview=False, samples=3, stitch_across=True,
+                      unwrap_again=False, rgbm_range=None, skip_dark_backs=True):
+    """Lightmaps for writeback.Writer.targets [(chunk, object)] after a solve, as a generator that
+    yields a Progress between steps of at most a few tenths of a second (xatlas runs in a child
+    process meanwhile; texels are evaluated in chunks) and returns (records, report lines):
+
+        steps = iter_bake_objects(result, targets, directory, texel_density=32)
+        for p in steps:              # p.phase, p.fraction; stop early with steps.close()
+            ...
+        records, lines = p.records, p.lines
+
+    Each object is unwrapped, its texels evaluated, `<object>_radiosity.exr` written into
+    `directory`, `RadiosityUV` set and the image loaded (and the preview shown if asked). Nothing
+    is written before every object's texels are known (then objects are written one by one: a
+    caller that stops during writing keeps the objects in `records`). Edges where two objects meet
+    are stitched across their images (stitch_across). A mesh that already has RadiosityUV from an
+    earlier bake keeps it (the density then comes from that layout) unless unwrap_again.
+    `texel_density` is one number for all objects or a function object -> density (per-object
+    overrides). With rgbm_range, an 8-bit RGBM PNG (<object>_radiosity.png, decode
+    (rgb * a)^2 * range) is written next to each EXR. Two-sided meshes whose back no light reaches
+    (the outside of a closed room) get no back charts (skip_dark_backs): their back faces are black
+    in the preview. A record is a dict with object, path, image, size, charts, texel_density,
+    texels, seconds per stage and seam_jump."""
     import time
     records, lines, baked = [], [], []
-    for chunk, ob in targets:
+    todo = [(chunk, ob) for chunk, ob in targets]
+    # the phase's share of the whole: unwrapping, texels, seams and writing, by triangles
+    weight = np.array([max(len(chunk.tris), 1) for chunk, _ in todo], np.float64)
+    share = weight / max(weight.sum(), 1.0)
+    U, E, S = 0.3, 0.6, 0.05         # unwrap, evaluate, seams; writing is the rest
+    done = 0.0
+
+    def progress(phase, f):
+        return Progress(phase, float(min(max(f, 0.0), 1.0)), records, lines)
+
+    for k, (chunk, ob) in enumerate(todo):
         if not chunk.same_topology or len(chunk.faces) == 0:
             lines.append(f"'{ob.name}': modifiers change its topology, no lightmap (apply them to bake one)")
             continue
+        base = (U + E) * done
+        yield progress(f"unwrapping {ob.name}", base)
         t0 = time.perf_counter()
         layout = None if unwrap_again else layout_from_uv(chunk, ob.data)
         density = float(texel_density(ob) if callable(texel_density) else texel_density)
         if layout is None:
-            layout = unwrap_chunk(chunk, ob.data, density, padding=padding, max_size=max_size,
-                                  back=_back_is_lit(result, chunk, content) if skip_dark_backs else None)
+            steps = iter_unwrap_chunk(chunk, ob.data, density, padding=padding, max_size=max_size,
+                                      back=_back_is_lit(result, chunk, content) if skip_dark_backs else None)
+            while True:
+                try:
+                    next(steps)
+                except StopIteration as stop:
+                    layout = stop.value
+                    break
+                yield progress(f"unwrapping {ob.name}", base)
+        done += share[k]
         t1 = time.perf_counter()
-        lm = bake_chunk(result, layout, content, samples=samples)
+        steps = iter_bake_chunk(result, layout, content, samples=samples)
+        while True:
+            try:
+                f = next(steps)
+            except StopIteration as stop:
+                lm = stop.value
+                break
+            yield progress(f"texels {ob.name}", base + (U + E * f) * share[k])
         baked.append((ob, layout, lm, t1 - t0, time.perf_counter() - t1, density))
     # objects that meet edge to edge (modular walls, floor tiles) get matching texels along the edge
     across = (0, 0.0, 0.0)
     if stitch_across and len(baked) > 1:
+        yield progress("seams", U + E)
         across = _core("lightmap").stitch_objects(
             [(lm, layout.unwrap, layout.vertices, layout.tri_sides, layout.tri_faces) for _, layout, lm, *_ in baked])
-    for ob, layout, lm, t_unwrap, t_eval, layout_density in baked:
+    for n, (ob, layout, lm, t_unwrap, t_eval, layout_density) in enumerate(baked):
+        yield progress(f"writing {_core('imageio').lightmap_filename(ob.name)}", U + E + S + (1 - U - E - S) * n / len(baked))
         t2 = time.perf_counter()
         path = write_lightmap(lm, directory, ob.name, half=half)
         png = None
@@ -441,6 +508,7 @@ def bake_objects(result, targets, directory, *, texel_density=32.0, padding=4, m
         lines.append(f"Lightmap seams between objects: {across[0]} samples, largest jump {across[1]:.3g} -> {across[2]:.3g}")
     if records:
         lines.append(f"Wrote {len(records)} lightmaps ({content}) to {directory}")
+    yield progress("done", 1.0)
     return records, lines
 
 

@@ -22,6 +22,7 @@ import numpy as np
 from .errors import RadiosityError
 
 _NEIGHBOURS = [(-1, 0), (1, 0), (0, -1), (0, 1), (-1, -1), (1, -1), (-1, 1), (1, 1)]
+STEP_SECONDS = 0.08   # the work between two yields of iter_bake (a UI redraws in between)
 
 
 @dataclass
@@ -179,6 +180,25 @@ class _Evaluator:
         self.tri_face, self.tri_side = tri_face, tri_side
         self.points = 0
 
+    def chunks(self, tri, bary, progress=(0.0, 1.0)):
+        """Generator: evaluate in chunks sized to take about STEP_SECONDS each, yielding the
+        fraction done mapped into `progress` (lo, hi) between chunks; returns (values, visible)."""
+        lo, hi = progress
+        n = len(tri)
+        vals, vis = np.zeros((n, 3)), np.zeros(n, bool)
+        s, size = 0, 2048
+        while s < n:
+            e = min(n, s + size)
+            t = time.perf_counter()
+            vals[s:e], vis[s:e] = self(tri[s:e], bary[s:e])
+            took = time.perf_counter() - t
+            # the next chunk aims at STEP_SECONDS, growing or shrinking at most 4x at a time
+            size = int(np.clip(size * STEP_SECONDS / max(took, 1e-4), size / 4, size * 4))
+            size = max(size, 64)
+            s = e
+            yield lo + (hi - lo) * s / n
+        return vals, vis
+
     def __call__(self, tri, bary):
         pts = np.einsum("nk,nkd->nd", bary, self.world[tri])
         vals = np.zeros((len(tri), 3))
@@ -206,6 +226,15 @@ def _luminance(v):
     return v @ np.array([0.2126, 0.7152, 0.0722])
 
 
+def run(steps):
+    """Exhaust a generator of this module (iter_bake) and return its value."""
+    while True:
+        try:
+            next(steps)
+        except StopIteration as stop:
+            return stop.value
+
+
 def bake(result, uw, vertices, faces=None, side=+1, quantity="radiance", samples=3, adaptive=True,
          contrast=0.1, dilate=True, stitch=True, seam_angle=30.0, stitch_weight=0.05,
          tri_faces=None, tri_sides=None):
@@ -214,7 +243,20 @@ def bake(result, uw, vertices, faces=None, side=+1, quantity="radiance", samples
     +1/-1 per polygon (back sides of two-sided faces are polygons of their own); or `tri_faces` and
     `tri_sides` per triangle of the unwrap (when the scene's faces are the caller's triangles;
     triangles with face -1, left out of the solve, are not rasterised). `samples` k gives k x k
-    footprint samples where supersampling is needed (everywhere if adaptive=False)."""
+    footprint samples where supersampling is needed (everywhere if adaptive=False).
+    The whole of iter_bake at once."""
+    return run(iter_bake(result, uw, vertices, faces=faces, side=side, quantity=quantity, samples=samples,
+                         adaptive=adaptive, contrast=contrast, dilate=dilate, stitch=stitch,
+                         seam_angle=seam_angle, stitch_weight=stitch_weight, tri_faces=tri_faces,
+                         tri_sides=tri_sides))
+
+
+def iter_bake(result, uw, vertices, faces=None, side=+1, quantity="radiance", samples=3, adaptive=True,
+              contrast=0.1, dilate=True, stitch=True, seam_angle=30.0, stitch_weight=0.05,
+              tri_faces=None, tri_sides=None):
+    """bake() as a generator, for a UI that must stay live: it yields the fraction done (0..1)
+    between steps of about STEP_SECONDS of work (texels are evaluated in chunks) and returns the
+    Lightmap (StopIteration.value; run() does that)."""
     if quantity not in ("radiance", "irradiance", "indirect"):
         raise RadiosityError(f"lightmap: quantity {quantity!r} is not radiance, irradiance or indirect")
     t0 = time.perf_counter()
@@ -226,6 +268,7 @@ def bake(result, uw, vertices, faces=None, side=+1, quantity="radiance", samples
     tri, bary = tri[first], bary[first]
     tri_chart = uw.chart[uw.tri_polygon]
     t_raster = time.perf_counter() - t0
+    yield 0.05
 
     img = np.zeros((H * W, 3))
     vis = np.zeros(H * W)
@@ -238,7 +281,7 @@ def bake(result, uw, vertices, faces=None, side=+1, quantity="radiance", samples
     P = _tri_pixels(uw)
 
     # pass 1: texel centres
-    v, ok = ev(tri, bary)
+    v, ok = yield from ev.chunks(tri, bary, (0.05, 0.5))
     img[texel] = v
     vis[texel] = ok
     # pass 2: supersample the footprint where visibility or value changes nearby
@@ -256,6 +299,7 @@ def bake(result, uw, vertices, faces=None, side=+1, quantity="radiance", samples
                 nl = _shift(lum, dx, dy, 0.0)
                 flag |= cov2 & c & (np.abs(nl - lum) > contrast * np.maximum(np.maximum(nl, lum), 1e-12))
             redo = np.flatnonzero(flag.reshape(-1)[texel])
+            yield 0.5
         else:
             redo = np.arange(len(texel))
         off = (np.arange(k) + 0.5) / k - 0.5
@@ -270,7 +314,7 @@ def bake(result, uw, vertices, faces=None, side=+1, quantity="radiance", samples
             c = np.stack([t_r % W + 0.5 + np.tile(ox, redo.size), t_r // W + 0.5 + np.tile(oy, redo.size)], axis=1)
             b = _bary(c, P[tr, 0], P[tr, 1], P[tr, 2])
             inside = np.all(b >= -1e-9, axis=1)
-            sv, sok = ev(tr[inside], b[inside])
+            sv, sok = yield from ev.chunks(tr[inside], b[inside], (0.5, 0.8))
             t_in = t_r[inside]
             w = sok.astype(np.float64)
             num = np.zeros((H * W, 3))
@@ -301,6 +345,7 @@ def bake(result, uw, vertices, faces=None, side=+1, quantity="radiance", samples
         ring |= sel
         cand.append(np.stack([(jj * W + ii)[sel], nb_owner[sel]], axis=1))
     ring_done = np.zeros(H * W, bool)
+    yield 0.8
     if cand:
         cand = np.unique(np.concatenate(cand), axis=0)
         if len(cand):
@@ -311,7 +356,7 @@ def bake(result, uw, vertices, faces=None, side=+1, quantity="radiance", samples
             rt, rtri, rb = rt[order], rtri[order], rb[order]
             u, first = np.unique(rt, return_index=True)
             rtri, rb = rtri[first], rb[first]
-            rv, rok = ev(rtri, np.clip(rb, 0, 1))
+            rv, rok = yield from ev.chunks(rtri, np.clip(rb, 0, 1), (0.8, 0.9))
             img[u[rok]] = rv[rok]
             chart[u] = tri_chart[rtri]
             ring_done[u[rok]] = True
@@ -325,11 +370,14 @@ def bake(result, uw, vertices, faces=None, side=+1, quantity="radiance", samples
     if dilate:
         fixed = filled | buried.reshape(H, W)     # buried texels stay dark (they are under something)
         _dilate_charts(img, fixed, chart, passes=max(uw.padding, 1) + 1)
+        yield 0.93
     seams = find_seams(uw, vertices, tri_side, seam_angle, skip=tri_face < 0)
+    yield 0.95
     seam_before = None
     if stitch and seams is not None and len(seams.xa):
         seam_before = float(seam_jumps([img], seams).max())
         _stitch_images([img], seams, weight=stitch_weight, blocked=[buried.reshape(H, W)])
+        yield 0.97
     if dilate:
         # redo the outer padding from the stitched texels, then fill the space between charts
         keep = filled | buried.reshape(H, W)

@@ -11,6 +11,7 @@ xatlas as a mesh of its own: charts never span meshes, and all meshes share one 
 
 Texel convention (xatlas', OpenGL's): texel (i, j) covers u in [i/W, (i+1)/W], v in [j/H, (j+1)/H],
 its centre at ((i+0.5)/W, (j+0.5)/H); row j = 0 is v = 0 (the bottom of the image in Blender)."""
+import threading
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -125,8 +126,35 @@ def regions(polygons, material=None, sharp_edges=None, back=None):
     return ids.astype(np.int64)
 
 
+POLL_SECONDS = 0.05   # how often iter_unwrap yields while xatlas works in its child process
+
+
+def _in_thread(fn, *args):
+    """Generator: run fn(*args) in a thread, yielding None every POLL_SECONDS until it is done;
+    returns its value (or raises its error). xatlas works in a child process, so the thread only
+    waits on a pipe and the caller (a UI) stays live meanwhile."""
+    box = {}
+
+    def work():
+        try:
+            box["value"] = fn(*args)
+        except BaseException as e:   # handed to the caller
+            box["error"] = e
+
+    worker = threading.Thread(target=work, daemon=True)
+    worker.start()
+    while True:
+        worker.join(POLL_SECONDS)
+        if not worker.is_alive():
+            break
+        yield None
+    if "error" in box:
+        raise box["error"]
+    return box["value"]
+
+
 def _generate(meshes, density, padding):
-    return atlas_process.generate(meshes, {
+    return (yield from _in_thread(atlas_process.generate, meshes, {
         "texels_per_unit": float(density),
         "resolution": 0,          # one atlas, its size set by the density
         "padding": int(padding),
@@ -134,12 +162,24 @@ def _generate(meshes, density, padding):
         "blockAlign": False,
         "bruteForce": False,
         "rotate_charts": True,
-    })
+    }))
 
 
 def unwrap(vertices, polygons, region=None, texel_density=32.0, padding=4, max_size=4096,
            triangles=None, tri_polygon=None):
-    """Unwrap and pack polygons into one atlas at `texel_density` texels per scene unit, charts
+    """iter_unwrap at once: the Unwrap."""
+    steps = iter_unwrap(vertices, polygons, region, texel_density=texel_density, padding=padding,
+                        max_size=max_size, triangles=triangles, tri_polygon=tri_polygon)
+    while True:
+        try:
+            next(steps)
+        except StopIteration as stop:
+            return stop.value
+
+
+def iter_unwrap(vertices, polygons, region=None, texel_density=32.0, padding=4, max_size=4096,
+                triangles=None, tri_polygon=None):
+    """Generator (yields None while xatlas works, returns the Unwrap): unwrap and pack polygons into one atlas at `texel_density` texels per scene unit, charts
     `padding` texels apart. If the atlas would exceed `max_size` texels on a side, the density is
     lowered until it fits (Unwrap.texel_density says what was used). `triangles` (T,3 corner indices
     into the concatenated corners) and `tri_polygon` (T,) give the caller's own triangulation (the
@@ -184,7 +224,7 @@ def unwrap(vertices, polygons, region=None, texel_density=32.0, padding=4, max_s
             meshes.append((V[used].astype(np.float32), local.reshape(-1, 3).astype(np.uint32)))
             tri_sets.append(t)
         for _ in range(8):
-            atlas = _generate(meshes, density, padding)
+            atlas = yield from _generate(meshes, density, padding)
             w, h = atlas["width"], atlas["height"]
             if max(w, h) <= max_size:
                 break

@@ -268,3 +268,46 @@ def test_gltf_export_carries_the_lightmap_on_its_uv_set(scene, tmp_path):
     assert d.max() < 1e-5
     other = [k for k in prim["attributes"] if k.startswith("TEXCOORD") and k != f"TEXCOORD_{tex.get('texCoord', 0)}"]
     assert len(other) == 2      # the user's UVMap and Detail are exported too
+
+
+def test_iter_bake_objects_steps_are_short_and_give_bake_objects_results(scene, tmp_path):
+    """The generator behind bake_objects yields between short steps (measured as the main thread's
+    CPU time, which other processes on the machine do not inflate; xatlas works in its child
+    meanwhile), names each phase, and ends with the same files as bake_objects."""
+    import time
+    sc, room, box = scene
+    ext, result, targets = solve(sc)
+    steps = lmb.iter_bake_objects(result, targets, str(tmp_path / "a"), texel_density=40, padding=3)
+    phases, fractions, gaps = [], [], []
+    t = time.thread_time()
+    for p in steps:
+        gaps.append(time.thread_time() - t)
+        phases.append(p.phase)
+        fractions.append(p.fraction)
+        t = time.thread_time()
+    assert len(phases) > 10
+    assert max(gaps) < 0.5, sorted(gaps)[-5:]
+    assert all(b >= a - 1e-12 for a, b in zip(fractions, fractions[1:])) and fractions[-1] == 1.0
+    for kind in ("unwrapping", "texels", "writing"):
+        assert any(ph.startswith(kind) for ph in phases), (kind, sorted(set(phases)))
+    records = p.records
+    again, _ = lmb.bake_objects(result, targets, str(tmp_path / "b"), texel_density=40, padding=3, unwrap_again=True)
+    assert [r["object"] for r in records] == [r["object"] for r in again]
+    for a, b in zip(records, again):
+        assert a["size"] == b["size"]
+        ia, _ = rc_imageio().read_image(a["path"])
+        ib, _ = rc_imageio().read_image(b["path"])
+        assert np.array_equal(ia, ib)
+
+
+def test_iter_bake_objects_stopped_early_writes_nothing_half(scene, tmp_path):
+    """Closing the generator during the texels leaves no file and no RadiosityUV behind."""
+    sc, room, box = scene
+    ext, result, targets = solve(sc)
+    steps = lmb.iter_bake_objects(result, targets, str(tmp_path), texel_density=20)
+    for p in steps:
+        if p.phase.startswith("texels"):
+            steps.close()
+            break
+    assert p.records == [] and not os.path.exists(tmp_path / "x") and os.listdir(tmp_path) == []
+    assert all(lmb.UV_NAME not in ob.data.uv_layers for _, ob in targets)
