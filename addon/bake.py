@@ -10,7 +10,7 @@ import time
 import bpy
 import numpy as np
 
-from . import baked_copies, defaults, extract, rc, report, writeback
+from . import baked_copies, defaults, extract, preflight, rc, report, writeback
 from .extract import BakeError  # noqa: F401  (part of this module's API)
 from .report import BakeReport, plan_lines, setup_message  # noqa: F401  (part of this module's API)
 
@@ -96,6 +96,7 @@ class BakeJob:
             self.writer = writeback.Writer(self.extraction)
             if not self.writer.targets:
                 raise BakeError("No mesh can take the result: " + ("; ".join(self.writer.lines) or "none is writable"))
+            self.preflight_warnings = self._check_lightmaps() if self.lightmap is not None else []
             self.solver, self.plan_before, self._setup_stage, self._setup_error = None, [], None, None
             self.cancelled = False
             self.done = False
@@ -109,6 +110,23 @@ class BakeJob:
             self._remove_copies()
             self._restore_previews()
             raise
+
+    def _check_lightmaps(self):
+        """Before the solve: the texel budget (densities capped to the image size) and room for the
+        UV maps. Raises BakeError; returns warnings for the report."""
+        from . import lightmap_bake
+        o = self.lightmap
+        densities, warnings = preflight.texel_budget(self.writer.targets, self._asked_density, o["max_size"])
+        o["densities"] = densities
+        preflight.check_uv_room(self.writer.targets, (lightmap_bake.UV_NAME, lightmap_bake.UV_BACK_NAME))
+        return warnings
+
+    def _asked_density(self, ob):
+        own = float(getattr(getattr(ob, "radiosity", None), "texel_density", 0.0) or 0.0)
+        return own if own > 0 else self.lightmap["texel_density"]
+
+    def _density(self, ob):
+        return self.lightmap.get("densities", {}).get(ob.name) or self._asked_density(ob)
 
     def _build_solver(self, on_stage, in_thread=False):
         def stage(p):
@@ -270,7 +288,7 @@ class BakeJob:
 
     def _report_lines(self, result, stats, seconds, lm_lines):
         """(lines, warnings) of the finished bake, in the words of report.py."""
-        warnings = list(self.extraction.warnings) + list(self.writer.warnings)
+        warnings = list(self.extraction.warnings) + list(self.writer.warnings) + list(self.preflight_warnings)
         warnings += report.solver_warnings(stats.get("warnings") or [], self.extraction, self.depsgraph)
         results = []
         if self.writes_attributes:
@@ -291,15 +309,10 @@ class BakeJob:
     def _bake_lightmaps(self, result):
         from . import lightmap_bake
         o = self.lightmap
-        density = o["texel_density"]
-
-        def per_object(ob):
-            own = float(getattr(getattr(ob, "radiosity", None), "texel_density", 0.0) or 0.0)
-            return own if own > 0 else density
-
+        self.writer.prepare()   # linked duplicates get their own mesh before their UV maps are set
         try:
             records, lines = lightmap_bake.bake_objects(
-                result, self.writer.targets, o["directory"], texel_density=per_object,
+                result, self.writer.targets, o["directory"], texel_density=self._density,
                 padding=o["padding"], max_size=o["max_size"], content=o["content"], preview=False,
                 half=o["half"], unwrap_again=o["unwrap_again"], rgbm_range=o["rgbm_range"], stitch_across=True)
         except rc.RadiosityError as e:
@@ -331,6 +344,7 @@ def lightmap_options(props, *, lightmap_dir=None, texel_density=None, content=No
     folder = os.path.abspath(os.path.expanduser(folder))
     if os.path.exists(folder) and not os.path.isdir(folder):
         raise BakeError(f"Lightmap folder {folder} is a file")
+    preflight.check_folder(folder)
     return {"directory": folder, "texel_density": density, "content": content,
             "padding": int(get("lightmap_padding", 4)), "max_size": int(get("lightmap_max_size", 4096)),
             "half": not bool(get("lightmap_float", False)),

@@ -17,8 +17,8 @@ SHARED_FROM = "radiosity_shared_from"  # on a linked duplicate's own copy: the n
 
 
 class Writer:
-    """Writes results of one extraction. Prepares the meshes once (single-user, conflicts), then
-    write(result) may be called any number of times (previews, final)."""
+    """Writes results of one extraction. Finds the meshes it may write (conflicts, linked duplicates),
+    then write(result) may be called any number of times (previews, final)."""
 
     def __init__(self, extraction):
         self.notes = []      # what the writer did that the user should know (report lines)
@@ -41,17 +41,15 @@ class Writer:
                                      f"overwritten (rename it to bake '{ob.name}')")
                 continue
             by_mesh.setdefault(mesh.name_full, []).append((c, ob))
-        made_single = []
+        # Linked duplicates are lit differently, and one mesh holds one light: each object gets its
+        # own copy while baked (prepare(), at the first write: a bake refused before then changes
+        # nothing), tagged so that Clear gives it the shared mesh back.
+        self._to_copy = [ob for users in by_mesh.values() for _c, ob in users[1:]]
         for users in by_mesh.values():
-            for c, ob in users[1:]:
-                # Linked duplicates are lit differently, and one mesh holds one light: each object
-                # gets its own copy while baked, tagged so that Clear gives it the shared mesh back.
-                made_single.append(ob.name)
-                ob.data = _own_copy(ob.data, ob)
             self.targets.extend(users)
-        if made_single:
+        if self._to_copy:
             self.notes.append("Linked duplicates made single-user while baked, each lit where it stands "
-                              f"(Clear shares their mesh again): {_names(made_single)}")
+                              f"(Clear shares their mesh again): {_names([ob.name for ob in self._to_copy])}")
         remapped = [ob.name for c, ob in self.targets if not c.same_topology]
         if remapped:
             self.notes.append("Modifiers change the topology of " + _names(remapped)
@@ -63,8 +61,15 @@ class Writer:
     def lines(self):
         return self.notes + self.warnings
 
+    def prepare(self):
+        """Give linked duplicates their own mesh; before anything is written to them (once)."""
+        for ob in self._to_copy:
+            ob.data = _own_copy(ob.data, ob)
+        self._to_copy = []
+
     def write(self, result):
         """Write (or rewrite) the attributes from `result`; returns the number of meshes written."""
+        self.prepare()
         front = self._evaluate(result, +1, [t for t in self.targets])
         back = self._evaluate(result, -1, [t for t in self.targets if t[0].two_sided])
         for c, ob in self.targets:
