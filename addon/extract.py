@@ -1,16 +1,22 @@
 """The evaluated Blender scene -> a radiosity_core Scene, plus the map from core faces back to objects.
 
 Reads the evaluated depsgraph (modifiers applied, world transforms, collection and geometry-node
-instances; hidden and excluded objects are not in it), converts materials, lights and the world
-to the core's radiometric units (docs/conventions.md) and decides per mesh whether
-it is one- or two-sided. Nothing here writes to Blender data.
+instances) with what a render shows (visibility.render_view: also objects hidden only in the
+viewport), converts materials, lights and the world to the core's radiometric units
+(docs/conventions.md) and decides per mesh whether it is one- or two-sided.
+
+An object whose own data cannot hold the result (text, curves, instances, meshes whose modifiers
+change the topology) gets a baked copy (baked_copies): the extraction makes the copy's mesh from the
+evaluated geometry (Chunk.copy_mesh, a new datablock no object uses yet); otherwise nothing here
+writes to Blender data (the visibility it changes while reading is set back).
 """
 from dataclasses import dataclass, field
 
+import bpy
 import numpy as np
 from mathutils.bvhtree import BVHTree
 
-from . import rc
+from . import rc, visibility
 
 MAX_REFLECTANCE = 0.999  # the core needs rho < 1 (convergence); Cycles happily renders 1
 DEFAULT_REFLECTANCE = (0.8, 0.8, 0.8)  # Cycles' surface without a material
@@ -44,6 +50,15 @@ class Chunk:
     is_light: bool = False         # an area light's emitting surface
     see_through: bool = False      # every material lets light through (glass, cut-outs)
     faces: range = range(0)        # core face ids, after add_mesh
+    # a baked copy stands in for the object (its own data cannot hold the result); baked_copies
+    # makes it from copy_mesh and then points object_name at it
+    copy: bool = False
+    copy_mesh: object = None       # bpy Mesh of the evaluated geometry, corners in this chunk's order
+    copy_name: str = ""            # 'Sign (baked)', 'Chair.0 (baked)'
+    source: str = ""               # the object it stands for
+    instancer: str = ""            # the object whose instance it is ('' for the object itself)
+    wants_result: bool = False     # rendered, seen by the camera, not shadow-only, selected (if asked)
+    own_data: bool = False         # its own mesh can hold the result (a mesh, corners as evaluated)
 
 
 @dataclass
@@ -55,6 +70,8 @@ class Extraction:
     lines: list = field(default_factory=list)     # the plan, for the report
     warnings: list = field(default_factory=list)
     counts: dict = field(default_factory=dict)
+    replaced: list = field(default_factory=list)          # instancers whose instances all get baked copies
+    stand_in_lights: list = field(default_factory=list)   # (instancer, light object, (4,4) matrix) they show
 
     def face_source(self, face):
         """(object name, evaluated polygon index) of core face `face`; area lights give polygon -1."""
@@ -322,17 +339,60 @@ def extract(scene, depsgraph, *, selected_only=False, view_layer=None):
 
     core = rc.Scene()
     materials = _Materials(core, warn)
-    chunks, lights = [], []
-    skipped_hidden = []
-    n_instances = 0
+    chunks = []
     view_layer = view_layer or depsgraph.view_layer
-    rendered = _render_collections(scene.collection)
-    mesh_cache = {}  # instances of one mesh share its local arrays
+    try:
+        with visibility.render_view(scene, view_layer, depsgraph) as revealed:
+            lights, stand_in_lights, read = _read_depsgraph(core, depsgraph, view_layer, materials, chunks, warn,
+                                                            selected_only)
+        return _finish(scene, view_layer, core, materials, chunks, lights, stand_in_lights, read, revealed,
+                       warnings, warn, selected_only)
+    except BaseException:
+        discard_copy_meshes(chunks)
+        raise
 
+
+def discard_copy_meshes(chunks):
+    """Free the meshes made for baked copies that no object uses (a bake that did not get that far)."""
+    for c in chunks:
+        mesh, c.copy_mesh = c.copy_mesh, None
+        if mesh is not None and mesh.users == 0 and mesh.name_full in bpy.data.meshes:
+            bpy.data.meshes.remove(mesh)
+
+
+MAX_INSTANCE_COPIES = 500   # an instancer with more instances than this gets no baked copies
+
+
+def _read_depsgraph(core, depsgraph, view_layer, materials, chunks, warn, selected_only):
+    """Every rendered object instance -> lights and chunks (appended to `chunks`). Returns the
+    lights, the lights that instancers show ((instancer, light object, matrix), for stand-ins) and
+    what was read for the report."""
+    from . import baked_copies
+    rendered = visibility.render_collections(view_layer)
+    # Text and curves come twice: the object, and its evaluated mesh as an instance of itself.
+    # The instance is read (it is what renders); the object is skipped.
+    own_geometry, per_instancer = set(), {}
+    for inst in depsgraph.object_instances:
+        if inst.is_instance and inst.parent is not None:
+            if inst.parent.original == inst.object.original:
+                own_geometry.add(inst.object.original.name_full)
+            else:
+                key = inst.parent.original.name_full
+                per_instancer[key] = per_instancer.get(key, 0) + 1
+    lights, stand_in_lights = [], []
+    read = dict(instances=0, unseen={}, too_many=set(), sources=set(), rendered=set())
+    mesh_cache = {}      # instances of one mesh share its local arrays
+    index = {}           # instances so far per object: 'Chair.0', 'Chair.1'
     for inst in depsgraph.object_instances:
         ob = inst.object
         orig = ob.original
-        parent = inst.parent.original if inst.is_instance and inst.parent is not None else None
+        if orig.get(baked_copies.COPY_TAG) is not None:
+            continue     # an earlier bake's stand-in: its original is baked instead
+        own = inst.is_instance and inst.parent is not None and inst.parent.original == orig and orig.type != "MESH"
+        if not inst.is_instance and orig.type != "MESH" and orig.name_full in own_geometry:
+            continue
+        instanced = inst.is_instance and not own
+        parent = inst.parent.original if instanced and inst.parent is not None else None
         include, role = _role(orig)
         if parent is not None:
             p_include, p_role = _role(parent)
@@ -341,23 +401,80 @@ def extract(scene, depsgraph, *, selected_only=False, view_layer=None):
         if not include:
             continue
         top = parent if parent is not None else orig
-        if orig.hide_render or top.hide_render or not any(c.name_full in rendered for c in top.users_collection):
-            skipped_hidden.append(orig.name)  # in the viewport but not in a render: Cycles would not see it
-            continue
+        if visibility.own_hide_render(orig) or visibility.own_hide_render(top) \
+                or not any(c.name_full in rendered for c in top.users_collection):
+            continue     # in the viewport but not in a render (visibility.left_out names them)
         matrix = np.array(inst.matrix_world, float)
+        read["rendered"].add(orig.name)
         if ob.type == "LIGHT":
             lights.append((orig.name, matrix, ob.data))
             _add_light(core, lights[-1], chunks, materials, warn)
+            if parent is not None:
+                stand_in_lights.append((parent.name, orig.name, matrix))
             continue
         if ob.type not in GEOMETRY_TYPES:
             continue
-        if inst.is_instance:
-            n_instances += 1
-        chunk = _geometry_chunk(ob, orig, inst, matrix, role, materials, warn, selected_only, view_layer,
-                                mesh_cache)
+        unseen = _unseen(orig, top, view_layer)
+        if unseen:
+            read["unseen"].setdefault(unseen, set()).add(top.name)
+        name = orig.name
+        if instanced:
+            read["instances"] += 1
+            k = index.get(orig.name_full, 0)
+            index[orig.name_full] = k + 1
+            name = f"{orig.name}.{k}"
+        many = parent is not None and per_instancer.get(parent.name_full, 0) > MAX_INSTANCE_COPIES
+        if many:
+            read["too_many"].add(parent.name)
+        selected = not selected_only or top.select_get(view_layer=view_layer)
+        chunk = _geometry_chunk(ob, orig, name, parent, matrix, role, unseen, materials, warn, selected,
+                                mesh_cache, copy_mesh=not many,
+                                instancer_itself=parent is None and orig.name_full in per_instancer)
         if chunk is not None:
             chunks.append(chunk)
+            read["sources"].add(top.name)
+    return lights, stand_in_lights, read
 
+
+def _unseen(ob, top, view_layer):
+    """Why a render's camera does not see the object ('' if it does): it still casts shadows and
+    reflects light in Cycles, so it takes part in the solve, but it gets no result."""
+    if top.holdout_get(view_layer=view_layer) or getattr(top, "is_holdout", False) or getattr(ob, "is_holdout", False):
+        return "holdout"
+    if top.indirect_only_get(view_layer=view_layer):
+        return "indirect only"
+    if not (getattr(top, "visible_camera", True) and getattr(ob, "visible_camera", True)):
+        return "camera ray visibility off"
+    return ""
+
+
+def _decide_copies(chunks, read, warn):
+    """Which chunks get a result, and where: on the object's own mesh, or on a baked copy. An
+    instancer is replaced whole (it is hidden, so everything it shows gets a stand-in) when any of
+    its instances wants a result."""
+    replaced = {c.instancer for c in chunks if c.instancer and c.wants_result and c.instancer not in read["too_many"]}
+    for c in chunks:
+        if c.is_light:
+            continue
+        if c.instancer:
+            c.copy = c.instancer in replaced
+        elif c.source in replaced:       # the instancer's own geometry disappears with it
+            c.copy = True
+        else:
+            c.copy = c.wants_result and not c.own_data
+        c.writable = c.wants_result and (c.copy or c.own_data)
+        if c.copy and c.copy_mesh is None:
+            c.copy = c.writable = False
+    if read["too_many"]:
+        warn(f"Too many instances for baked copies (more than {MAX_INSTANCE_COPIES}) in "
+             f"{_names(sorted(read['too_many']))}: they cast and reflect light but get no result")
+    discard_copy_meshes([c for c in chunks if not c.copy])
+    return replaced
+
+
+def _finish(scene, view_layer, core, materials, chunks, lights, stand_in_lights, read, revealed,
+            warnings, warn, selected_only):
+    replaced = _decide_copies(chunks, read, warn)
     if not any(c.writable or len(c.tris) for c in chunks):
         raise BakeError("Nothing to bake: the scene has no visible, included mesh objects")
 
@@ -390,8 +507,8 @@ def extract(scene, depsgraph, *, selected_only=False, view_layer=None):
     writable = [c for c in chunks if c.writable]
     if not writable:
         what = "selected " if selected_only else ""
-        raise BakeError(f"No {what}mesh object to write results to (shadow-only, excluded and instanced "
-                        "objects get none)")
+        raise BakeError(f"No {what}object to write results to (shadow-only, holdout and excluded objects "
+                        "get none)")
 
     # The plan, in the words the report uses.
     lines = []
@@ -403,18 +520,14 @@ def extract(scene, depsgraph, *, selected_only=False, view_layer=None):
     lines.append(f"Sides: one-sided (closed solids, outside only): {_names(one)}; two-sided: {_names(two)}")
     if enclosing:
         warn(f"Closed solids with a light or a surface inside are baked on both sides: {_names(enclosing)}")
-    if n_instances:
-        warn(f"{n_instances} instances cast and reflect light but get no attribute of their own "
-             "(their mesh is shared); make them real to bake them")
-    if skipped_hidden:
-        warn(f"Left out (disabled in renders): {_names(sorted(set(skipped_hidden)))}")
+    lines += _visibility_lines(scene, view_layer, chunks, read, revealed)
     if materials.principled:
         note = "Radiosity is diffuse only: metallic and specular are ignored"
         if materials.ignored_lobes:
             note += f" (metallic is set in {_names(sorted(materials.ignored_lobes))})"
         warn(note)
     if materials.see_through:
-        glass = sorted({c.object_name for c in chunks if c.see_through and not c.writable and not c.instance})
+        glass = sorted({c.source for c in chunks if c.see_through and not c.writable and not c.instancer})
         warn(f"Glass and cut-outs let light through, tinted (transmission x base colour, and 1 - alpha): "
              f"{_names(sorted({n for n, _ in materials.see_through.values()}))}"
              + (f"; {_names(glass)} get no result of their own (Object > Radiosity > Bake Glass)" if glass else ""))
@@ -427,19 +540,27 @@ def extract(scene, depsgraph, *, selected_only=False, view_layer=None):
         warn(f"Emissive open surfaces emit from both sides, as in Cycles: {_names(two_sided_emitters)}")
     if any(c.is_light for c in chunks):
         warn("Area lights emit from their front and let other light through, as in Cycles")
-    counts = dict(surfaces=len(chunks), triangles=n_faces, lights=len(lights), instances=n_instances,
-                  writable=len(writable), one_sided=len(one), two_sided=len(two))
-    return Extraction(core, chunks, face_reflectance, face_emission, lines, warnings, counts)
+    counts = dict(surfaces=len(chunks), triangles=n_faces, lights=len(lights), instances=read["instances"],
+                  writable=len(writable), one_sided=len(one), two_sided=len(two),
+                  baked_copies=sum(1 for c in chunks if c.copy))
+    return Extraction(core, chunks, face_reflectance, face_emission, lines, warnings, counts,
+                      replaced=sorted(replaced), stand_in_lights=[x for x in stand_in_lights if x[0] in replaced])
 
 
-def _render_collections(root):
-    """Names of the collections a render sees (a collection disabled in renders hides its children)."""
-    seen, stack = set(), [root]
-    while stack:
-        c = stack.pop()
-        seen.add(c.name_full)
-        stack.extend(ch for ch in c.children if not ch.hide_render and ch.name_full not in seen)
-    return seen
+def _visibility_lines(scene, view_layer, chunks, read, revealed):
+    """One line per visibility decision, as a render of the view layer makes it."""
+    lines = []
+    shown = [n for n in revealed if n in read["sources"]]
+    if shown:
+        lines.append(f"Hidden in the viewport but shown in renders, so baked: {_names(shown)}")
+    for why, names in visibility.left_out(scene, view_layer).items():
+        names = [n for n in names if n not in read["rendered"]]   # left out itself, rendered as instances
+        if names:
+            lines.append(f"Left out ({why}): {_names(names)}")
+    for why, names in sorted(read["unseen"].items()):
+        lines.append(f"Not seen by the camera ({why}): {_names(sorted(names))} cast shadows and reflect light, "
+                     "as in Cycles, but get no result")
+    return lines
 
 
 def _names(names, limit=6):
@@ -453,12 +574,21 @@ def _rgb(c):
     return "(" + ", ".join(f"{v:.4g}" for v in c) + ")"
 
 
-def _geometry_chunk(ob, orig, inst, matrix, role, materials, warn, selected_only, view_layer, mesh_cache):
+def _geometry_chunk(ob, orig, name, parent, matrix, role, unseen, materials, warn, selected, mesh_cache, copy_mesh=True, instancer_itself=False):
+    """The chunk of one evaluated object or instance (None when it has no faces). `ob` is the
+    evaluated object, `orig` its original, `parent` the instancer of an instance (else None). A
+    mesh for a baked copy is made when its own data cannot hold the result, or when it is an
+    instancer (instancer_itself: replaced whole if its instances get copies)."""
     temp = ob.type != "MESH"
-    key = ob.data.as_pointer() if inst.is_instance and not temp else None
-    slots = [s.material for s in ob.material_slots]
+    key = ob.data.as_pointer() if parent is not None and not temp else None
+    if parent is not None and ob.original == parent and ob.type == "MESH" and len(ob.data.materials):
+        slots = list(ob.data.materials)    # a geometry-node instance: its geometry carries its materials
+    else:
+        slots = [s.material for s in ob.material_slots]
+    made = None
     if key is not None and key in mesh_cache:
-        a, nxt, groups, closed = mesh_cache[key]
+        a, nxt, groups, closed, first = mesh_cache[key]
+        made = first.copy() if copy_mesh and first is not None else None
     else:
         mesh = ob.to_mesh() if temp else ob.data  # an evaluated MESH object's data is the evaluated mesh
         try:
@@ -469,18 +599,28 @@ def _geometry_chunk(ob, orig, inst, matrix, role, materials, warn, selected_only
                     warn(f"Object '{orig.name}': {why}; left out (nothing to bake on it)")
                 return None
             a = _mesh_arrays(mesh)
+            own_mesh = orig.type == "MESH" and parent is None and _same_topology(orig.data, a)
+            # the copy's mesh: the evaluated geometry, corners in the order read here
+            if copy_mesh and (not own_mesh or instancer_itself):
+                made = mesh.copy()
         finally:
             if temp:
                 ob.to_mesh_clear()
         nxt = _next_corner(a["loop_start"], a["loop_total"], len(a["corner_vert"]))
         groups, closed = _corner_groups(a, nxt), _closed_consistent(a, nxt)
         if key is not None:
-            mesh_cache[key] = (a, nxt, groups, closed)
+            mesh_cache[key] = (a, nxt, groups, closed, made)
+    if made is not None:
+        made.name = f"{name} (baked)"
+        made.materials.clear()
+        for m in slots:
+            made.materials.append(m.original if m is not None else None)
 
-    name = orig.name if not inst.is_instance else f"{orig.name} (instance)"
     world_v = a["co"] @ matrix[:3, :3].T + matrix[:3, 3]
     bad = ~np.isfinite(world_v).all(axis=1)
     if bad.any():
+        if made is not None:
+            bpy.data.meshes.remove(made)
         raise BakeError(f"Object '{orig.name}' has {int(bad.sum())} vertices with NaN or infinite coordinates: "
                         "fix them or exclude the object")
     nl = len(a["corner_vert"])
@@ -520,25 +660,30 @@ def _geometry_chunk(ob, orig, inst, matrix, role, materials, warn, selected_only
 
     # glass and cut-outs filter the light but get no result of their own unless the object asks
     glass = len(kept) > 0 and all(int(m) in materials.see_through for m in np.unique(tri_material[kept]))
-    wants_result = getattr(getattr(orig, "radiosity", None), "bake_see_through", False)
-    writable = (orig.type == "MESH" and not inst.is_instance and role != "SHADOW_ONLY"
-                and (not glass or wants_result)
-                and (not selected_only or orig.select_get(view_layer=view_layer)))
-    same_topology = True
-    if writable:
-        base = orig.data
-        same_topology = (len(base.vertices) == len(a["co"]) and len(base.loops) == nl
-                         and len(base.polygons) == len(a["loop_start"]))
-        if same_topology:
-            same_topology = bool(np.array_equal(foreach(base.loops, "vertex_index"), a["corner_vert"]))
+    asks = getattr(getattr(orig, "radiosity", None), "bake_see_through", False)
+    wants_result = role != "SHADOW_ONLY" and not unseen and (not glass or asks) and selected
+    own_data = orig.type == "MESH" and parent is None and _same_topology(orig.data, a)
 
     chunk = Chunk(name=name, world=world, tris=tris[kept], tri_poly=a["tri_poly"][kept],
                   tri_material=tri_material[kept], corner_group=groups, loop_tri=loop_tri,
-                  writable=writable, object_name=orig.name, same_topology=same_topology, matrix=matrix,
-                  closed=closed, instance=inst.is_instance, role=role, see_through=glass)
+                  writable=wants_result and own_data, object_name=orig.name,
+                  same_topology=own_data or orig.type != "MESH" or parent is not None, matrix=matrix,
+                  closed=closed, instance=parent is not None, role=role, see_through=glass,
+                  copy_mesh=made, copy_name=f"{name} (baked)", source=orig.name,
+                  instancer=parent.name if parent is not None else "", wants_result=wants_result,
+                  own_data=own_data)
+    if orig.type == "MESH" and parent is None and not own_data:
+        chunk.same_topology = False
     if len(kept):
         chunk.outward = _signed_volume(world[chunk.tris]) > 0
     return chunk
+
+
+def _same_topology(base, a):
+    """The base mesh has the evaluated mesh's corners (modifiers kept the topology)."""
+    return (len(base.vertices) == len(a["co"]) and len(base.loops) == len(a["corner_vert"])
+            and len(base.polygons) == len(a["loop_start"])
+            and bool(np.array_equal(foreach(base.loops, "vertex_index"), a["corner_vert"])))
 
 
 def _decide_sides(chunks, lights):

@@ -38,7 +38,7 @@ def test_modifiers_and_world_transform_are_applied(build):
     assert not c.same_topology
 
 
-def test_instances_take_part_but_get_no_attribute(build):
+def test_instances_are_placed_and_each_gets_a_baked_copy(build):
     _sun()
     col = bpy.data.collections.new("Props")
     bpy.context.scene.collection.children.link(col)
@@ -56,8 +56,10 @@ def test_instances_take_part_but_get_no_attribute(build):
     crates = [c for c in ex.chunks if c.object_name == "Crate"]
     assert len(crates) == 3  # the original and two instances, each in its own place
     assert sorted(c.world[:, 0].min() for c in crates) == pytest.approx([-0.5, 2.5, 5.5])
-    assert [c.writable for c in crates].count(True) == 1
-    assert any("2 instances" in w for w in ex.warnings)
+    assert all(c.writable for c in crates)
+    assert sorted(c.copy_name for c in crates if c.copy) == ["Crate.0 (baked)", "Crate.1 (baked)"]
+    assert sorted(c.instancer for c in crates if c.copy) == ["Inst0", "Inst1"]
+    assert ex.counts["instances"] == 2
 
 
 def test_hidden_and_excluded_objects_are_left_out(build):
@@ -82,8 +84,10 @@ def test_hidden_and_excluded_objects_are_left_out(build):
     bpy.context.scene.collection.objects.unlink(nested)
     inner.objects.link(nested)
     ex = _extract()
-    assert [c.name for c in ex.chunks] == ["Visible"]
-    assert any("NoRender" in w and "InNotRendered" in w for w in ex.warnings)
+    # a render shows the eye-hidden object (tests/addon/test_visibility.py has the other cases)
+    assert sorted(c.name for c in ex.chunks) == ["Hidden", "Visible"]
+    assert any(line.startswith("Left out (disabled in renders): 'NoRender'") for line in ex.lines)
+    assert any(line.startswith("Left out (in collections disabled in renders): 'InNotRendered'") for line in ex.lines)
 
 
 def test_materials_per_face(build):
@@ -235,15 +239,14 @@ def test_shared_mesh_is_made_single_user(build):
     assert any("single-user" in line and "'B'" in line for line in report.lines)
 
 
-def test_topology_changing_modifier_writes_base_mesh_corners(build):
-    build.light("Sun", "SUN", energy=2.0)
-    ob = build.grid("Floor", 2.0, 2, material=build.material("Grey", base=(0.5, 0.5, 0.5)))
+def test_topology_changing_modifier_asks_for_a_baked_copy_of_the_evaluated_mesh(build):
+    _sun()
+    ob = build.grid("Floor", 2.0, 2)
     ob.modifiers.new("Sub", "SUBSURF").levels = 1
-    report = bake.run_bake(bpy.context.scene, quality="draft")
-    assert any("change the topology" in line and "'Floor'" in line for line in report.lines)
-    values = build.corner_colors(ob)
-    assert values.shape == (len(ob.data.loops), 3)  # written on the base mesh
-    np.testing.assert_allclose(values[:, 0], 0.5 * 2.0 / math.pi, rtol=0.02)
+    c = _chunk(_extract(), "Floor")
+    assert c.copy and c.writable and not c.own_data and c.copy_name == "Floor (baked)"
+    assert len(c.copy_mesh.loops) == len(c.world) == 4 * 4 * 4   # 16 quads after one subdivision
+    assert len(ob.data.loops) == 16
 
 
 def test_geometry_node_instances_are_placed(build):
@@ -266,18 +269,28 @@ def test_geometry_node_instances_are_placed(build):
     placed = sorted(tuple(np.round(c.world.mean(axis=0), 6)) for c in ex.chunks if c.instance)
     # One cube on each corner of the plane (the cube mesh itself sits 10 m up).
     assert placed == [(-2, -2, 10), (-2, 2, 10), (2, -2, 10), (2, 2, 10)]
-    assert [c.name for c in ex.chunks if c.writable] == ["Piece"]
-    assert any("4 instances" in w for w in ex.warnings)
+    assert [c.name for c in ex.chunks if c.writable and not c.copy] == ["Piece"]
+    assert sorted(c.copy_name for c in ex.chunks if c.copy) == [f"Scatter.{k} (baked)" for k in range(4)]
+    assert ex.replaced == ["Scatter"]
 
 
-def test_curves_and_text_cast_light_but_get_no_attribute(build):
+def test_text_and_curves_are_extracted_once_for_a_baked_copy(build):
     _sun()
     build.grid("Floor", 4.0, 2)
     text = bpy.data.objects.new("Sign", bpy.data.curves.new("Sign", "FONT"))
     bpy.context.scene.collection.objects.link(text)
+    curve = bpy.data.curves.new("Rail", "CURVE")
+    curve.dimensions, curve.bevel_depth = "3D", 0.05
+    spline = curve.splines.new("POLY")
+    spline.points.add(1)
+    spline.points[1].co = (2.0, 0.0, 0.0, 1.0)
+    bpy.context.scene.collection.objects.link(bpy.data.objects.new("Rail", curve))
     ex = _extract()
-    sign = _chunk(ex, "Sign")
-    assert len(sign.tris) > 0 and not sign.writable
+    assert sorted(c.source for c in ex.chunks) == ["Floor", "Rail", "Sign"]   # not 'Sign (instance)' too
+    for name in ("Sign", "Rail"):
+        c = _chunk(ex, name)
+        assert len(c.tris) > 0 and c.writable and c.copy and c.copy_name == f"{name} (baked)"
+        assert len(c.copy_mesh.loops) == len(c.world)
 
 
 def _two_quads(build, materials=(), material_index=None):
