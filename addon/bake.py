@@ -10,7 +10,7 @@ import time
 import bpy
 import numpy as np
 
-from . import baked_copies, defaults, extract, preflight, rc, report, writeback
+from . import baked_copies, defaults, extract, preflight, rc, report, scene_estimate, writeback
 from .extract import BakeError  # noqa: F401  (part of this module's API)
 from .report import BakeReport, plan_lines, setup_message  # noqa: F401  (part of this module's API)
 
@@ -71,6 +71,7 @@ class BakeJob:
         self.target = target
         self.settings = settings if settings is not None else settings_for(props, quality)
         self.notes = []
+        self.lightmap_seconds = 0.0   # the lightmap phase's estimated time (preflight)
         from .properties import retire_unknown_roles
         retired = retire_unknown_roles(scene.objects)
         if retired:
@@ -98,6 +99,10 @@ class BakeJob:
                 raise BakeError("No mesh can take the result: " + ("; ".join(self.writer.lines) or "none is writable"))
             self.preflight_warnings = self._check_lightmaps() if self.lightmap is not None else []
             self.solver, self.plan_before, self._setup_stage, self._setup_error = None, [], None, None
+            self._result, self._n_written = None, 0
+            self._lightmap_steps, self._lm_progress, self._lm_outcome = None, None, None
+            self._lm_t0, self._lm_phase, self._lm_fraction = 0.0, "", 0.0
+            self._shown_fraction = 0.0
             self.cancelled = False
             self.done = False
             if background:
@@ -116,8 +121,9 @@ class BakeJob:
         UV maps. Raises BakeError; returns warnings for the report."""
         from . import lightmap_bake
         o = self.lightmap
-        densities, warnings = preflight.texel_budget(self.writer.targets, self._asked_density, o["max_size"])
+        densities, warnings, texels = preflight.texel_budget(self.writer.targets, self._asked_density, o["max_size"])
         o["densities"] = densities
+        self.lightmap_seconds = scene_estimate.lightmap_seconds(texels, len(self.writer.targets))
         preflight.check_uv_room(self.writer.targets, (lightmap_bake.UV_NAME, lightmap_bake.UV_BACK_NAME))
         return warnings
 
@@ -206,19 +212,43 @@ class BakeJob:
             return False
         if self.done or self.cancelled:
             return True
+        if self._lightmap_steps is not None:
+            self.done = self._lightmap_step(seconds)
+            return self.done
         try:
-            self.done = bool(self.solver.step(seconds=seconds))
+            solved = bool(self.solver.step(seconds=seconds))
         except rc.RadiosityError as e:
             raise BakeError(f"The solver stopped: {e}") from None
+        if solved and self.lightmap is not None:
+            self._start_lightmaps()   # the next steps unwrap, evaluate and write, a slice at a time
+            return False
+        self.done = solved
         return self.done
 
     @property
     def fraction(self):
-        """Progress in [0, 1]: the unsent energy on a log scale towards the tolerance, or the time budget."""
+        """Progress in [0, 1]: the solve's share (the unsent energy on a log scale towards the
+        tolerance, or the time budget), then the lightmap phase's, each weighted by its estimated time."""
         if self.done:
             return 1.0
         if self.solver is None:
             return 0.0
+        solve_share = self._solve_share()
+        if self._lightmap_steps is not None:
+            f = min(solve_share + (1 - solve_share) * self._lm_fraction, 0.999)
+        else:
+            f = solve_share * self._solve_fraction()
+        # the unsent energy can rise for a while (refinement adds elements): the bar never goes back
+        self._shown_fraction = max(self._shown_fraction, float(f))
+        return self._shown_fraction
+
+    def _solve_share(self):
+        if self.lightmap is None:
+            return 1.0
+        solve = max(float(getattr(self.solver, "estimated_seconds", 0.0) or 0.0), 0.1)
+        return solve / (solve + max(self.lightmap_seconds, 0.1))
+
+    def _solve_fraction(self):
         p = self.solver.progress
         tol = float(getattr(self.settings, "tolerance", 0.01) or 0.01)
         r = float(getattr(p, "residual", 1.0) or 0.0)
@@ -232,12 +262,31 @@ class BakeJob:
     def eta(self):
         if self.solver is None:
             return getattr(self._setup_stage, "eta", None)
-        return getattr(self.solver.progress, "eta", None)
+        if self._lightmap_steps is not None:
+            f, spent = self._lm_fraction, time.perf_counter() - self._lm_t0
+            if f > 0.02:   # from the phase's own pace once it has one, else from its estimate
+                return spent / f * (1 - f)
+            return max(self.lightmap_seconds - spent, 0.0)
+        eta = getattr(self.solver.progress, "eta", None)
+        if eta is not None and self.lightmap is not None:
+            eta += self.lightmap_seconds
+        return eta
+
+    @property
+    def phase(self):
+        """'setup', 'solve', 'lightmaps' or 'done': what the progress bar is following."""
+        if self.done:
+            return "done"
+        if self.solver is None:
+            return "setup"
+        return "lightmaps" if self._lightmap_steps is not None else "solve"
 
     @property
     def message(self):
         if self.solver is None:
             return setup_message(self._setup_stage)
+        if self._lightmap_steps is not None:
+            return f"Radiosity lightmaps: {self._lm_phase}, {self._lm_fraction:.0%}{report.eta_text(self.eta)}"
         p = self.solver.progress
         eta = self.eta
         stage = getattr(p, "stage", "")
@@ -247,7 +296,7 @@ class BakeJob:
     def preview(self):
         """Write the current partial solution to the attributes (the viewport shows it); nothing for
         a lightmap-only bake (it writes no attributes)."""
-        if not self.writes_attributes or self.solver is None:
+        if not self.writes_attributes or self.solver is None or self._lightmap_steps is not None or self.done:
             return
         try:
             self.writer.write(self.solver.result())
@@ -261,14 +310,12 @@ class BakeJob:
 
     def finish(self):
         try:
-            try:
-                result = self.solver.result()
-                n = self.writer.write(result) if self.writes_attributes else 0
-            except rc.RadiosityError as e:
-                raise BakeError(f"The result cannot be written: {e}") from None
+            if self._result is None:     # cancelled during the solve, or no lightmaps: write it now
+                self._write_attributes()
+            result, n = self._result, self._n_written
             lm_lines, records = [], []
             if self.lightmap is not None:
-                records, lm_lines = self._bake_lightmaps(result)
+                records, lm_lines = self._end_lightmaps()
         finally:
             self._restore_previews()
         seconds = time.perf_counter() - self.t0
@@ -306,21 +353,90 @@ class BakeJob:
                                warnings=warnings, stats_lines=report.stat_lines(stats, self.quality, seconds),
                                plan=plan_part, results=results)
 
-    def _bake_lightmaps(self, result):
+    # -- the lightmap phase, driven a slice at a time by step()
+    def _write_attributes(self):
+        try:
+            self._result = self.solver.result()
+            self._n_written = self.writer.write(self._result) if self.writes_attributes else 0
+        except rc.RadiosityError as e:
+            raise BakeError(f"The result cannot be written: {e}") from None
+
+    def _start_lightmaps(self):
         from . import lightmap_bake
+        self._write_attributes()
         o = self.lightmap
         self.writer.prepare()   # linked duplicates get their own mesh before their UV maps are set
+        options = dict(texel_density=self._density, padding=o["padding"], max_size=o["max_size"],
+                       content=o["content"], preview=False, half=o["half"], unwrap_again=o["unwrap_again"],
+                       rgbm_range=o["rgbm_range"], stitch_across=True)
+        steps = getattr(lightmap_bake, "iter_bake_objects", None)
+        if steps is not None:
+            self._lightmap_steps = steps(self._result, self.writer.targets, o["directory"], **options)
+        else:   # a lightmap_bake without the generator: one object per step
+            self._lightmap_steps = _per_object_steps(lightmap_bake, self._result, self.writer.targets,
+                                                     o["directory"], options)
+        self._lm_t0 = time.perf_counter()
+        self._lm_phase, self._lm_fraction = "starting", 0.0
+
+    def _lightmap_step(self, seconds):
+        """Advance the lightmap phase by about `seconds` (at least one of its steps); True when done."""
+        t0 = time.perf_counter()
         try:
-            records, lines = lightmap_bake.bake_objects(
-                result, self.writer.targets, o["directory"], texel_density=self._density,
-                padding=o["padding"], max_size=o["max_size"], content=o["content"], preview=False,
-                half=o["half"], unwrap_again=o["unwrap_again"], rgbm_range=o["rgbm_range"], stitch_across=True)
+            while True:
+                try:
+                    p = next(self._lightmap_steps)
+                except StopIteration as stop:
+                    self._lm_outcome = stop.value
+                    self._lm_fraction = 1.0
+                    return True
+                self._lm_progress = p
+                self._lm_phase, self._lm_fraction = p.phase, float(p.fraction)
+                if time.perf_counter() - t0 >= seconds:
+                    return False
         except rc.RadiosityError as e:
             raise BakeError(f"The lightmaps cannot be baked: {e}") from None
         except OSError as e:
-            raise BakeError(f"The lightmaps cannot be written to {o['directory']}: {e.strerror or e}") from None
+            raise BakeError(f"The lightmaps cannot be written to {self.lightmap['directory']}: "
+                            f"{e.strerror or e}") from None
+
+    def _end_lightmaps(self):
+        """(records, lines) of the lightmap phase: all of them, or after Esc what was written and a
+        line naming what was not."""
+        if self._lightmap_steps is None:      # cancelled during the solve: no lightmap phase
+            names = [ob.name for _c, ob in self.writer.targets]
+            return [], [f"Lightmaps not baked (cancelled during the solve): {report.names(names)}"]
+        if self._lm_outcome is None and not self.cancelled:
+            while not self._lightmap_step(1.0):    # finish() before the phase ended: complete it
+                pass
+        if self._lm_outcome is not None:
+            records, lines = self._lm_outcome
+        else:
+            self._lightmap_steps.close()           # Esc: stop; keep what was written
+            p = self._lm_progress
+            records, lines = (list(p.records), list(p.lines)) if p is not None else ([], [])
+            written = {r["object"] for r in records}
+            missing = [ob.name for _c, ob in self.writer.targets if ob.name not in written]
+            if missing:
+                lines.append(f"Lightmaps not written (cancelled during '{self._lm_phase}'): {report.names(missing)}"
+                             + (f"; kept the {len(records)} written" if records else ""))
         relative_image_paths(records)
         return records, lines
+
+
+def _per_object_steps(lightmap_bake, result, targets, directory, options):
+    """iter_bake_objects' protocol over bake_objects, one object per step (no seams across objects)."""
+    from types import SimpleNamespace
+    records, lines = [], []
+    options = dict(options, stitch_across=False)
+    for k, target in enumerate(targets):
+        yield SimpleNamespace(phase=f"lightmap of {target[1].name}", fraction=k / max(len(targets), 1),
+                              records=records, lines=lines)
+        r, l = lightmap_bake.bake_objects(result, [target], directory, **options)
+        records += r
+        lines += [x for x in l if not x.startswith("Wrote ")]
+    if records:
+        lines.append(f"Wrote {len(records)} lightmaps ({options['content']}) to {directory}")
+    return records, lines
 
 
 def lightmap_options(props, *, lightmap_dir=None, texel_density=None, content=None):

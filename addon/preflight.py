@@ -67,7 +67,8 @@ def texel_budget(targets, density_of, max_size, hard=HARD_TEXELS, soft=SOFT_TEXE
     """The lightmaps of `targets` [(chunk, object)] at density_of(object) texels per unit, each capped
     to fit max_size (the unwrap would lower it anyway; lowering it here keeps xatlas from being asked
     for an atlas of millions of texels per side). Raises BakeError above `hard` total texels, naming
-    the biggest objects and a density that fits. Returns ({object name: density to use}, warnings)."""
+    the biggest objects and a density that fits. Returns ({object name: density to use}, warnings,
+    estimated texels in all)."""
     rows = []
     for chunk, ob in targets:
         area = surface_area(chunk)
@@ -90,7 +91,7 @@ def texel_budget(targets, density_of, max_size, hard=HARD_TEXELS, soft=SOFT_TEXE
         warnings.append(f"Lightmap density lowered to fit {max_size} px images: {names(capped)}")
     if total > soft:
         warnings.append(f"Lightmaps: about {_millions(total)} texels ({biggest}); the lightmap phase will take a while")
-    return {n: used for n, _a, _asked, used, _t in rows}, warnings
+    return {n: used for n, _a, _asked, used, _t in rows}, warnings, total
 
 
 def check_uv_room(targets, uv_names):
