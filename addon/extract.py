@@ -16,7 +16,7 @@ import bpy
 import numpy as np
 from mathutils.bvhtree import BVHTree
 
-from . import rc, visibility
+from . import albedo, rc, visibility
 
 MAX_REFLECTANCE = 0.999  # the core needs rho < 1 (convergence); Cycles happily renders 1
 DEFAULT_REFLECTANCE = (0.8, 0.8, 0.8)  # Cycles' surface without a material
@@ -59,6 +59,7 @@ class Chunk:
     instancer: str = ""            # the object whose instance it is ('' for the object itself)
     wants_result: bool = False     # rendered, seen by the camera, not shadow-only, selected (if asked)
     own_data: bool = False         # its own mesh can hold the result (a mesh, corners as evaluated)
+    albedo: object = None          # albedo.Albedo of its textured triangles (reflectance at any point)
 
 
 @dataclass
@@ -94,9 +95,7 @@ def see_through(base, transmission, alpha):
     return a * (1 - w) * base, (1 - a) + a * w * np.minimum(base, 1.0)
 
 
-def _srgb_to_linear(c):
-    c = np.asarray(c, float)
-    return np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
+_srgb_to_linear = albedo.srgb_to_linear
 
 
 class _Materials:
@@ -112,12 +111,17 @@ class _Materials:
         self.see_through = {}       # core id -> transmittance, for materials that let light through
         self.principled = False
         self.clamped = set()
+        self.textures = {}          # core id -> albedo expression of a textured reflectance
+        self.trans = {}             # core id -> transmittance (a textured reflectance stays below 1 - it)
+        self.texture_names = {}     # core id -> (material name, image names), for the report
 
     def get(self, mat, shadow_only):
         key = (mat.original.name_full if mat is not None else None, shadow_only)
         if key not in self.cache:
             refl, emis, trans = self._read(mat)
             name = mat.name if mat is not None else "(no material)"
+            texture = refl if albedo.textured(refl) and not shadow_only else None
+            refl = albedo.mean(refl)
             trans = np.clip(np.nan_to_num(np.asarray(trans, float)[:3], nan=0.0), 0.0, 1.0)
             refl = np.nan_to_num(np.asarray(refl, float)[:3], nan=0.0)
             if trans.max() > 0:    # what passes cannot also reflect
@@ -135,7 +139,17 @@ class _Materials:
             self.params[mid] = (refl, emis)
             if trans.max() > 0:
                 self.see_through[mid] = (name, trans)
+            if texture is not None:
+                self.textures[mid] = texture
+                self.trans[mid] = trans
+                self.texture_names[mid] = (name, sorted({im.name for im in texture.images()}))
         return self.cache[key]
+
+    def finish(self, mid, rgb):
+        """A textured material's reflectance at points, held to what the core accepts (as get())."""
+        rgb = np.nan_to_num(np.asarray(rgb, float), nan=0.0, posinf=0.0, neginf=0.0)
+        rgb = np.minimum(rgb, 1.0 - self.trans[mid])
+        return np.clip(rgb, 0.0, MAX_REFLECTANCE)
 
     def _read(self, mat):
         """(reflectance, emission, transmittance) of a material."""
@@ -166,12 +180,15 @@ class _Materials:
             if self._value(mat, node.inputs["Metallic"], quiet=True) > 0:
                 self.ignored_lobes.add(mat.name)
             alpha = self._value(mat, node.inputs["Alpha"])
-            refl, trans = see_through(self._color(mat, node.inputs["Base Color"]),
-                                      self._value(mat, node.inputs["Transmission Weight"]), alpha)
+            base = self._color_expr(mat, node.inputs["Base Color"])
+            weight = self._value(mat, node.inputs["Transmission Weight"])
+            refl, trans = see_through(albedo.mean(base), weight, alpha)
+            if albedo.textured(base):   # the reflected share of the base colour, where it lands
+                refl = albedo.scaled(base, min(max(alpha, 0.0), 1.0) * (1 - min(max(weight, 0.0), 1.0)))
             emis = self._color(mat, node.inputs["Emission Color"]) * self._value(mat, node.inputs["Emission Strength"])
             return refl, emis * min(max(alpha, 0.0), 1.0), trans
         if t == "BSDF_DIFFUSE":
-            return self._color(mat, node.inputs["Color"]), black, black
+            return self._color_expr(mat, node.inputs["Color"]), black, black
         if t in {"BSDF_TRANSPARENT", "BSDF_GLASS"}:   # a cut-out's hole, clear glass: light passes, tinted
             return black, black, np.clip(self._color(mat, node.inputs["Color"]), 0.0, 1.0)
         if t == "EMISSION":
@@ -180,11 +197,12 @@ class _Materials:
             f = min(max(self._value(mat, node.inputs[0]), 0.0), 1.0)
             a = self._linked_shader(mat, node.inputs[1], depth)
             b = self._linked_shader(mat, node.inputs[2], depth)
-            return tuple((1 - f) * x + f * y for x, y in zip(a, b))
+            return (albedo.summed(albedo.scaled(a[0], 1 - f), albedo.scaled(b[0], f)),
+                    *((1 - f) * x + f * y for x, y in zip(a[1:], b[1:])))
         if t == "ADD_SHADER":
             a = self._linked_shader(mat, node.inputs[0], depth)
             b = self._linked_shader(mat, node.inputs[1], depth)
-            return tuple(x + y for x, y in zip(a, b))
+            return (albedo.summed(a[0], b[0]), *(x + y for x, y in zip(a[1:], b[1:])))
         self.warn(f"Material '{mat.name}': shader '{node.name}' is not understood by radiosity; "
                   "using the material's viewport colour")
         return np.asarray(mat.diffuse_color[:3], float), black, black
@@ -203,42 +221,130 @@ class _Materials:
         return float(v) if not hasattr(v, "__len__") else float(v[0])
 
     def _color(self, mat, socket):
+        """A colour socket as one colour: a texture's average (emission, glass tint)."""
+        return np.asarray(albedo.mean(self._color_expr(mat, socket)), float)
+
+    def _color_expr(self, mat, socket, depth=0):
+        """A colour socket as an albedo expression (or a constant array): image textures, Mix nodes."""
         default = np.asarray(socket.default_value[:3], float)
-        if not socket.is_linked:
+        if not socket.is_linked or depth > 16:
             return default
         node = socket.links[0].from_node
         while node.type == "REROUTE" and node.inputs[0].is_linked:
             node = node.inputs[0].links[0].from_node
-        if node.type == "RGB":
+        t = node.type
+        if t == "RGB":
             return np.asarray(node.outputs[0].default_value[:3], float)
-        if node.type == "TEX_IMAGE" and node.image is not None:
-            avg = self._image_average(node.image)
-            if avg is not None:
-                return avg
+        if t == "TEX_IMAGE":
+            e = self._image_expr(mat, node)
+            if e is not None:
+                return e
+            return default
+        if t in {"MIX", "MIX_RGB"} and (t == "MIX_RGB" or node.data_type == "RGBA"):
+            colours = [s for s in node.inputs if s.type == "RGBA" and s.enabled]
+            fac = next(s for s in node.inputs if s.enabled and s.type == "VALUE")
+            a, b = (self._color_expr(mat, c, depth + 1) for c in colours[:2])
+            if node.blend_type not in albedo.Mix.BLENDS:
+                self.warn(f"Material '{mat.name}': Mix node '{node.name}' blends by {node.blend_type.lower()}, which "
+                          "radiosity does not evaluate; using its colour A")
+                return a
+            clamp = bool(getattr(node, "clamp_result", False) or getattr(node, "use_clamp", False))
+            mix = albedo.Mix(node.blend_type, self._value(mat, fac), _expr(a), _expr(b), clamp)
+            return mix if albedo.textured(mix) else mix.mean()
+        if t == "TEX_CHECKER":
+            avg = 0.5 * (self._color(mat, node.inputs["Color1"]) + self._color(mat, node.inputs["Color2"]))
+            self.warn(f"Material '{mat.name}': procedural texture '{node.name}' is averaged "
+                      "(radiosity reads image textures only)")
+            return avg
+        if t.startswith("TEX_"):
+            self.warn(f"Material '{mat.name}': procedural texture '{node.name}' cannot be read; using "
+                      f"'{socket.name}' as one average colour {_rgb(default)} (bake it to an image to see it)")
+            return default
         self.warn(f"Material '{mat.name}': '{socket.name}' comes from node '{node.name}', which radiosity "
                   "cannot evaluate; using the socket's own colour")
         return default
 
-    def _image_average(self, image):
+    def _image_expr(self, mat, node):
+        """An Image Texture node as an albedo expression, or None (warned) when it cannot be read."""
+        image = node.image
+        if image is None:
+            return None
+        pixels = self._image_pixels(image)
+        if pixels is None:
+            return None
+        uv_map, mapping, placed = albedo.RENDER_UV, None, True
+        vec = node.inputs["Vector"]
+        link = vec.links[0] if vec.is_linked else None      # unlinked: the render UV map
+        what = None
+        if link is not None and link.from_node.type == "MAPPING":
+            mapping = self._mapping(mat, link.from_node)
+            inner = link.from_node.inputs["Vector"]
+            what = link.from_node.name
+            placed = mapping is not None and inner.is_linked
+            link = inner.links[0] if inner.is_linked else None
+        if placed and link is not None:
+            src = link.from_node
+            what = src.name
+            if src.type == "UVMAP":
+                uv_map = src.uv_map or albedo.RENDER_UV
+            elif not (src.type == "TEX_COORD" and link.from_socket.name == "UV"):
+                placed = False
+        expr = albedo.Image(pixels, uv_map, node.interpolation, node.extension, mapping, name=image.name)
+        if not placed:
+            self.warn(f"Material '{mat.name}': image '{image.name}' is placed by '{what}', not by a UV map: "
+                      "averaged to one colour")
+            return albedo.Const(expr.mean())
+        if node.projection != "FLAT":
+            self.warn(f"Material '{mat.name}': image '{image.name}' uses {node.projection.lower()} projection: "
+                      "averaged to one colour")
+            return albedo.Const(expr.mean())
+        return expr
+
+    def _mapping(self, mat, node):
+        """A Mapping node (Point or Texture) as a (3,3) affine map of (u, v, 1), or None (warned)."""
+        from mathutils import Euler
+        socks = {n: node.inputs[n] for n in ("Location", "Rotation", "Scale") if n in node.inputs}
+        if node.vector_type not in {"POINT", "TEXTURE"} or any(s.is_linked for s in socks.values()):
+            self.warn(f"Material '{mat.name}': Mapping node '{node.name}' is not a plain Point or Texture "
+                      "mapping radiosity can follow")
+            return None
+        loc = np.array(socks["Location"].default_value[:3], float)
+        rot = np.array(Euler(socks["Rotation"].default_value[:3], "XYZ").to_matrix(), float)
+        a = rot @ np.diag(np.array(socks["Scale"].default_value[:3], float))
+        m = np.eye(3)
+        if node.vector_type == "POINT":         # out = R S v + L
+            m[:2, :2], m[:2, 2] = a[:2, :2], loc[:2]
+        else:                                   # the inverse: out = (R S)^-1 (v - L)
+            inv = np.linalg.pinv(a)
+            m[:2, :2], m[:2, 2] = inv[:2, :2], -(inv @ loc)[:2]
+        return m
+
+    def _image_pixels(self, image):
+        """(H, W, 3) linear pixels of an image, cached; None (warned) when it cannot be read."""
         key = image.name_full
         if key not in self.image_cache:
-            avg = None
+            px = None
             try:
                 w, h = image.size
                 if w * h > 0:
-                    px = np.empty(w * h * image.channels, np.float32)
-                    image.pixels.foreach_get(px)
-                    px = px.reshape(-1, image.channels)[:, :3].astype(float)
+                    flat = np.empty(w * h * image.channels, np.float32)
+                    image.pixels.foreach_get(flat)
+                    px = flat.reshape(h, w, image.channels)[..., :3].astype(float)
+                    if image.channels < 3:
+                        px = np.repeat(flat.reshape(h, w, image.channels)[..., :1], 3, axis=2).astype(float)
                     # Byte images hold display-encoded values; float images are already linear.
                     if not image.is_float and image.colorspace_settings.name.lower().startswith("srgb"):
                         px = _srgb_to_linear(px)
-                    avg = px.mean(axis=0)
             except Exception:  # noqa: BLE001  (a missing file must degrade to the socket colour)
-                avg = None
-            if avg is None:
+                px = None
+            if px is None:
                 self.warn(f"Image '{image.name}' could not be read; using the socket's colour")
-            self.image_cache[key] = avg
+            self.image_cache[key] = px
         return self.image_cache[key]
+
+
+def _expr(e):
+    return e if albedo.is_expression(e) else albedo.Const(e)
 
 
 # --------------------------------------------------------------------------------------- geometry
@@ -267,7 +373,19 @@ def _mesh_arrays(mesh):
                 loop_start=foreach(mesh.polygons, "loop_start"), loop_total=foreach(mesh.polygons, "loop_total"),
                 mat_index=foreach(mesh.polygons, "material_index"), edges=foreach(mesh.edges, "vertices", width=2),
                 sharp=sharp_edges(mesh), tri_loops=foreach(mesh.loop_triangles, "loops", width=3),
-                tri_poly=foreach(mesh.loop_triangles, "polygon_index"))
+                tri_poly=foreach(mesh.loop_triangles, "polygon_index"), uv=_uv_maps(mesh))
+
+
+def _uv_maps(mesh):
+    """{name: (L,2) UVs per corner} of the mesh's UV maps, and the render map under albedo.RENDER_UV."""
+    out = {}
+    for layer in mesh.uv_layers:
+        out[layer.name] = foreach(layer.uv, "vector", np.float64, 2)
+        if layer.active_render:
+            out[albedo.RENDER_UV] = out[layer.name]
+    if albedo.RENDER_UV not in out and len(mesh.uv_layers):
+        out[albedo.RENDER_UV] = out[mesh.uv_layers[0].name]
+    return out
 
 
 def _next_corner(loop_start, loop_total, n_loops):
@@ -485,7 +603,7 @@ def _finish(scene, view_layer, core, materials, chunks, lights, stand_in_lights,
     enclosing = _decide_sides(chunks, lights)
 
     # Add geometry to the core, now that the sides are known.
-    refl, emis = [], []
+    refl, emis, textured = [], [], []
     for c in chunks:
         if len(c.tris) == 0:
             continue
@@ -496,10 +614,21 @@ def _finish(scene, view_layer, core, materials, chunks, lights, stand_in_lights,
             c.faces = core.add_mesh(verts, faces, material=c.tri_material, two_sided=c.two_sided)
         except rc.RadiosityError as e:
             raise BakeError(f"Object '{c.name}': {e}") from None
-        refl.append(np.array([materials.params[m][0] for m in c.tri_material]).reshape(-1, 3))
+        face_refl = np.array([materials.params[m][0] for m in c.tri_material]).reshape(-1, 3)
+        if c.albedo is not None:      # textured faces: the texture averaged over each face
+            per_face = c.albedo.face_average()
+            sampled = ~np.isnan(per_face[:, 0])
+            face_refl[sampled] = per_face[sampled]
+            textured.append(c)
+        refl.append(face_refl)
         emis.append(np.array([materials.params[m][1] for m in c.tri_material]).reshape(-1, 3))
     face_reflectance = np.concatenate(refl) if refl else np.zeros((0, 3))
     face_emission = np.concatenate(emis) if emis else np.zeros((0, 3))
+    if textured:
+        try:
+            core.set_face_reflectance(face_reflectance)
+        except rc.RadiosityError as e:
+            raise BakeError(f"Textured reflectance: {e}") from None
 
     has_light = any(_light_power(data).max() > 0 for _, _, data in lights)
     if not (has_light or face_emission.max(initial=0.0) > 0 or (sky is not None and sky.max() > 0)):
@@ -521,6 +650,11 @@ def _finish(scene, view_layer, core, materials, chunks, lights, stand_in_lights,
     if enclosing:
         warn(f"Closed solids with a light or a surface inside are baked on both sides: {_names(enclosing)}")
     lines += _visibility_lines(scene, view_layer, chunks, read, revealed)
+    if textured:
+        used = sorted({materials.texture_names[int(m)][0] for c in textured for m in c.albedo.exprs})
+        images = sorted({im for c in textured for m in c.albedo.exprs for im in materials.texture_names[int(m)][1]})
+        lines.append(f"Image textures sampled per face (each face gets the average of the texels under it): "
+                     f"{_names(sorted({c.name for c in textured}))} (materials {_names(used)}; images {_names(images)})")
     if materials.principled:
         note = "Radiosity is diffuse only: metallic and specular are ignored"
         if materials.ignored_lobes:
@@ -658,6 +792,8 @@ def _geometry_chunk(ob, orig, name, parent, matrix, role, unseen, materials, war
         by_vert[a["corner_vert"][ok]] = loop_tri[ok]
         loop_tri[orphan] = by_vert[a["corner_vert"][orphan]]
 
+    chunk_albedo = _albedo(orig, a, tris[kept], tri_material[kept], materials, warn)
+
     # glass and cut-outs filter the light but get no result of their own unless the object asks
     glass = len(kept) > 0 and all(int(m) in materials.see_through for m in np.unique(tri_material[kept]))
     asks = getattr(getattr(orig, "radiosity", None), "bake_see_through", False)
@@ -671,12 +807,33 @@ def _geometry_chunk(ob, orig, name, parent, matrix, role, unseen, materials, war
                   closed=closed, instance=parent is not None, role=role, see_through=glass,
                   copy_mesh=made, copy_name=f"{name} (baked)", source=orig.name,
                   instancer=parent.name if parent is not None else "", wants_result=wants_result,
-                  own_data=own_data)
+                  own_data=own_data, albedo=chunk_albedo)
     if orig.type == "MESH" and parent is None and not own_data:
         chunk.same_topology = False
     if len(kept):
         chunk.outward = _signed_volume(world[chunk.tris]) > 0
     return chunk
+
+
+def _albedo(orig, a, tris, tri_material, materials, warn):
+    """The Albedo of a chunk's textured triangles, or None when none of its materials has a texture."""
+    exprs = {int(m): materials.textures[int(m)] for m in np.unique(tri_material) if int(m) in materials.textures}
+    if not exprs:
+        return None
+    uv = a["uv"]
+    for m, e in list(exprs.items()):
+        missing = [name for name in albedo.uv_maps_of(e) if name not in uv]
+        if missing:
+            mat = materials.texture_names[m][0]
+            which = "a UV map" if missing == [albedo.RENDER_UV] else f"the UV map '{missing[0]}'"
+            warn(f"Object '{orig.name}': material '{mat}' has image textures but the mesh has no {which[2:]}; "
+                 "the texture is averaged there")
+            del exprs[m]
+    if not exprs:
+        return None
+    names = {name for e in exprs.values() for name in albedo.uv_maps_of(e)}
+    tri_uv = {name: uv[name][tris] for name in names}
+    return albedo.Albedo(tri_uv, exprs, tri_material, materials.finish)
 
 
 def _same_topology(base, a):

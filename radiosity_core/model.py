@@ -41,6 +41,8 @@ class Model:
         emit = np.array([m.emission for m in scene.materials])
         tau = np.array([m.transmittance for m in scene.materials])
         self.rho = rho[disc.e_material]
+        if getattr(scene, "face_reflectance", None) is not None:    # per face (textures), not per material
+            self.rho = np.asarray(scene.face_reflectance, float)[disc.e_face]
         self.emit = emit[disc.e_material]
         self.tau = tau[disc.e_material]      # thin filters: light per band passing straight through
         # each ray-caster triangle lets through what its element's material does (both sides alike)

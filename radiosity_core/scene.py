@@ -65,6 +65,9 @@ class Scene:
         self.sun_lights: list[SunLight] = []
         self.sky = np.zeros(3)
         self.face_count = 0
+        # optional (F,3): each face's own reflectance in place of its material's (textures sampled
+        # per face); None: every face reflects as its material
+        self.face_reflectance = None
 
     # -- materials --------------------------------------------------------------------------------
     def add_material(self, reflectance=(0.0, 0.0, 0.0), emission=(0.0, 0.0, 0.0),
@@ -141,6 +144,23 @@ class Scene:
                                      f" but the mesh has {nverts} vertices")
             out.append(p)
         return out
+
+    def set_face_reflectance(self, reflectance):
+        """Give every face its own diffuse reflectance (F,3), in place of its material's: an image
+        texture averaged over each face. Call after the last add_mesh; same rules as a material's."""
+        rho = np.asarray(reflectance, dtype=np.float64)
+        if rho.shape != (self.face_count, 3):
+            raise RadiosityError(f"face reflectance must have shape ({self.face_count}, 3), got {rho.shape}")
+        bad = np.flatnonzero(~np.all(np.isfinite(rho) & (rho >= 0) & (rho < 1), axis=1))
+        if bad.size:
+            raise RadiosityError(f"face {bad[0]}: reflectance {tuple(rho[bad[0]])} must lie in [0, 1)")
+        if self.meshes:
+            tau = np.array([m.transmittance for m in self.materials])[np.concatenate([m.material for m in self.meshes])]
+            over = np.flatnonzero(np.any(rho + tau > 1 + 1e-12, axis=1))
+            if over.size:
+                raise RadiosityError(f"face {over[0]}: reflectance {tuple(rho[over[0]])} + its material's "
+                                     f"transmittance exceeds 1")
+        self.face_reflectance = rho
 
     # -- lights -----------------------------------------------------------------------------------
     def add_point_light(self, position, power=(1.0, 1.0, 1.0), radius=0.0):
