@@ -156,6 +156,8 @@ class BakeJob:
         # what the solver will simulate and why, known before the first shot (the panel shows it
         # while the bake runs; the batch command prints it first)
         self.plan_before = ["Plan before the bake:", *plan_lines(self.solver.plan)]
+        # the whole bake's estimate, from the counts the solver now knows and the lightmaps' texels
+        self.estimate_before = float(getattr(self.solver, "estimated_seconds", 0.0) or 0.0) + self.lightmap_seconds
         if not in_thread:
             self._show_plan()
 
@@ -322,6 +324,7 @@ class BakeJob:
         stats = _plain(dict(result.stats))
         stats.update(self.extraction.counts)
         stats["meshes_written"] = n
+        stats["estimate_before"] = getattr(self, "estimate_before", None)
         stats["cancelled"] = bool(self.cancelled or stats.get("cancelled", False))
         if self.lightmap is not None:
             stats["lightmaps"] = records

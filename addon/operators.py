@@ -5,7 +5,7 @@ import traceback
 
 import bpy
 
-from . import bake, lightmap_bake, properties
+from . import bake, lightmap_bake, properties, scene_estimate
 
 STEP_SECONDS = 0.03
 PREVIEW_EVERY = 0.25  # seconds between attribute rewrites while baking: the viewport needs no more
@@ -206,7 +206,27 @@ class RADIOSITY_OT_preview_disable(bpy.types.Operator):
         return {"FINISHED"}
 
 
-_classes = (RADIOSITY_OT_bake, RADIOSITY_OT_clear, RADIOSITY_OT_advanced_from_preset,
+class RADIOSITY_OT_estimate(bpy.types.Operator):
+    """Estimate this scene's bake time and error with the current settings (reads the scene as a bake would)"""
+    bl_idname = "radiosity.estimate"
+    bl_label = "Estimate"
+
+    @classmethod
+    def poll(cls, context):
+        return context.scene is not None and not context.scene.radiosity.is_baking
+
+    def execute(self, context):
+        _object_mode(context)
+        try:
+            est = scene_estimate.estimate_scene(context.scene)
+        except bake.BakeError as e:
+            self.report({"WARNING"}, f"No estimate: {e}")
+            return {"CANCELLED"}
+        self.report({"INFO"}, est.text)
+        return {"FINISHED"}
+
+
+_classes = (RADIOSITY_OT_bake, RADIOSITY_OT_estimate, RADIOSITY_OT_clear, RADIOSITY_OT_advanced_from_preset,
             RADIOSITY_OT_preview_enable, RADIOSITY_OT_preview_disable)
 
 register, unregister = bpy.utils.register_classes_factory(_classes)

@@ -1,7 +1,7 @@
 """The Radiosity panel (Properties editor, Render tab) and the per-object settings (Object tab)."""
 import bpy
 
-from . import lightmap_bake, rc
+from . import lightmap_bake, rc, scene_estimate
 
 
 class _PropertiesPanel:
@@ -19,10 +19,15 @@ class RENDER_PT_radiosity(_PropertiesPanel, bpy.types.Panel):
         props = context.scene.radiosity
         layout.use_property_split = True
         layout.prop(props, "quality")
-        measured = rc.estimate.MEASURED.get(props.quality)
-        if measured is not None:
-            # what the preset costs and gives, as measured on the Cornell box (benchmarks/)
-            layout.label(text=f"Cornell box: {measured[0]:.1%} error, {measured[1]:.1f} s", icon="INFO")
+        if not props.is_baking:
+            # this scene's estimate (scene_estimate), for the settings as they are now
+            est = scene_estimate.cached(context.scene)
+            row = layout.row()
+            if est is not None:
+                row.label(text=est.text, icon="TIME")
+            else:
+                row.label(text="Time and error for this scene:", icon="TIME")
+            row.operator("radiosity.estimate", text="" if est is not None else "Estimate", icon="FILE_REFRESH")
         layout.prop(props, "target")
         layout.prop(props, "selection")
         row = layout.row(align=True)
