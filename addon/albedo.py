@@ -184,8 +184,9 @@ class Albedo:
         self.tri_uv, self.exprs, self.tri_material, self.finish = tri_uv, exprs, tri_material, finish
 
     def at(self, tri, bary):
-        """Reflectance at barycentric points `bary` (N,3) of triangles `tri` (N,) of the chunk;
-        None where a triangle's material has no texture (rows are then its material's constant)."""
+        """Reflectance at barycentric points `bary` (N,3) of triangles `tri` (N,), indices into the
+        chunk's kept triangles (Chunk.tris); NaN rows where a triangle's material has no texture
+        (it reflects its material's constant there)."""
         tri, bary = np.asarray(tri, np.int64), np.asarray(bary, float)
         out = np.full((len(tri), 3), np.nan)
         mats = self.tri_material[tri]

@@ -222,7 +222,11 @@ class _Materials:
 
     def _color(self, mat, socket):
         """A colour socket as one colour: a texture's average (emission, glass tint)."""
-        return np.asarray(albedo.mean(self._color_expr(mat, socket)), float)
+        e = self._color_expr(mat, socket)
+        if albedo.textured(e):
+            self.warn(f"Material '{mat.name}': the image on '{socket.name}' is averaged to one colour "
+                      "(textures are sampled per face on the base colour only)")
+        return np.asarray(albedo.mean(e), float)
 
     def _color_expr(self, mat, socket, depth=0):
         """A colour socket as an albedo expression (or a constant array): image textures, Mix nodes."""
@@ -825,8 +829,8 @@ def _albedo(orig, a, tris, tri_material, materials, warn):
         missing = [name for name in albedo.uv_maps_of(e) if name not in uv]
         if missing:
             mat = materials.texture_names[m][0]
-            which = "a UV map" if missing == [albedo.RENDER_UV] else f"the UV map '{missing[0]}'"
-            warn(f"Object '{orig.name}': material '{mat}' has image textures but the mesh has no {which[2:]}; "
+            which = "UV map" if missing == [albedo.RENDER_UV] else f"UV map '{[n for n in missing if n][0]}'"
+            warn(f"Object '{orig.name}': material '{mat}' has image textures but the mesh has no {which}; "
                  "the texture is averaged there")
             del exprs[m]
     if not exprs:

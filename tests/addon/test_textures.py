@@ -262,3 +262,35 @@ def test_core_face_reflectance_is_checked():
         s.set_face_reflectance([(0.5, 0.5, 0.5), (0.3, 0.1, 0.1)])
     s.set_face_reflectance([(0.9, 0.1, 0.1), (0.1, 0.1, 0.1)])
     assert s.face_reflectance.shape == (2, 3)
+
+
+def test_a_missing_named_uv_map_is_said(build):
+    build.light("Sun", "SUN", energy=2.0)
+
+    def by_name(tree, tex, bsdf):
+        uvmap = tree.nodes.new("ShaderNodeUVMap")
+        uvmap.uv_map = "Detail"
+        tree.links.new(uvmap.outputs["UV"], tex.inputs["Vector"])
+        tree.links.new(tex.outputs["Color"], bsdf.inputs["Base Color"])
+
+    mat, _tex = _textured(build, "Rug", _image("Halves", [[RED, BLUE]]), through=by_name)
+    ob = build.grid("Floor", 2.0, 2, material=mat)
+    _uv_from_xy(ob)                                    # 'UVMap' only
+    ex = _extract()
+    assert any("'Floor'" in w and "'Rug'" in w and "no UV map 'Detail'" in w for w in ex.warnings)
+
+
+def test_an_emission_texture_is_averaged_and_said(build):
+    build.light("Sun", "SUN", energy=2.0)
+
+    def on_emission(tree, tex, bsdf):
+        tree.links.new(tex.outputs["Color"], bsdf.inputs["Emission Color"])
+        bsdf.inputs["Emission Strength"].default_value = 2.0
+
+    mat, _tex = _textured(build, "Screen", _image("Halves", [[RED, BLUE]]), through=on_emission)
+    ob = build.grid("Panel", 2.0, 2, material=mat)
+    _uv_from_xy(ob)
+    ex = _extract()
+    c = next(c for c in ex.chunks if c.name == "Panel")
+    np.testing.assert_allclose(ex.face_emission[c.faces.start], (np.array(RED) + np.array(BLUE)), atol=1e-6)
+    assert any("'Screen'" in w and "'Emission Color'" in w and "averaged" in w for w in ex.warnings)
