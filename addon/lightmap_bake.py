@@ -2,11 +2,17 @@
 optional, reversible preview material that shows the lightmap as emission.
 
 The unwrap, texel evaluation and files are radiosity_core's (unwrap, lightmap, imageio); this module
-only reads meshes and writes UV maps, images and preview materials. What it creates is tagged with
-custom properties so that re-baking replaces only its own data:
-  - UV maps `RadiosityUV` (front) and `RadiosityUV.back` (back sides of two-sided meshes); the mesh's
-    other UV maps, the active one and the one used for rendering are left as they were;
-  - images tagged image["radiosity_lightmap"] = object name;
+only reads meshes and writes UV maps, images and preview materials. Objects share a few
+power-of-two images ("pages", `<scene>_lightmap_<n>.exr`) at one texel density by default, or get
+one image each (atlas="object", `<object>_radiosity.exr`). What it creates is tagged with custom
+properties so that re-baking replaces only its own data:
+  - UV maps `RadiosityUV` (front: always the mesh's second UV map when the mesh has at most one of
+    its own, so that glTF exports it as TEXCOORD_1 and engines find it on UV1), `RadiosityUV.base`
+    (a copy of it in the first slot of a mesh that has no UV map of its own) and `RadiosityUV.back`
+    (back sides of two-sided meshes, only when back texels are asked for); the mesh's own UV maps,
+    the active one and the one used for rendering are left as they were;
+  - images tagged image["radiosity_lightmap"] = page name (mesh["radiosity_lightmap_page"] says
+    which page a mesh's RadiosityUV points into);
   - preview materials tagged material["radiosity_preview"] = 1, assigned to the object's slots with
     object-level links; what the slots held before is stored on the object and restored by
     disable_preview. The user's materials and node trees are never edited.
@@ -30,11 +36,16 @@ from .extract import foreach, sharp_edges
 
 UV_NAME = "RadiosityUV"
 UV_BACK_NAME = "RadiosityUV.back"
+UV_BASE_NAME = "RadiosityUV.base"   # first map of a mesh without UV maps, so RadiosityUV is the second
+OUR_UV_MAPS = (UV_NAME, UV_BACK_NAME, UV_BASE_NAME)
+PAGE_PROP = "radiosity_lightmap_page"      # on the mesh: the page (image) its RadiosityUV maps into
+ATLAS_PROP = "radiosity_lightmap_atlas"    # on the mesh: "shared" or "object", how its page was made
+ATLAS_MODES = ("shared", "object")
 IMAGE_TAG = "radiosity_lightmap"
 PREVIEW_TAG = "radiosity_preview"
 PREVIEW_STATE = "radiosity_preview_state"
 SIZE_PROP = "radiosity_lightmap_size"   # on the mesh: (width, height, padding) RadiosityUV was packed for
-DARK_BACK_PROP = "radiosity_lightmap_dark_back"   # on the mesh: two-sided, back left out (no light)
+DARK_BACK_PROP = "radiosity_lightmap_dark_back"   # on the mesh: two-sided, back without texels (black)
 CONTENTS = ("radiance", "irradiance", "indirect")
 # Blender's names for linear Rec.709 (sRGB primaries): 4.0+ (4.2, 5.0) and older
 LINEAR_NAMES = ("Linear Rec.709", "Linear", "scene_linear")
@@ -56,7 +67,8 @@ class Layout:
     tri_faces: np.ndarray     # (T2,) core face of each unwrap triangle
     tri_sides: np.ndarray     # (T2,) +1 / -1
     two_sided: bool           # back sides have charts (RadiosityUV.back)
-    dark_back: bool = False   # two-sided, but its back receives no light: no back charts, black
+    dark_back: bool = False   # two-sided, but its back has no charts (not asked for, or unlit): black
+    page: str = ""            # the image its charts are packed into
 
 
 def _mesh_topology(mesh):
@@ -68,14 +80,26 @@ def _mesh_topology(mesh):
 
 def unwrap_chunk(chunk, mesh, texel_density, padding=4, max_size=4096, back=None):
     """Unwrap one extracted object (an extract.Chunk of a writable mesh with the base mesh's
-    topology) into a Layout. Charts never cross sharp edges, UV seams or material boundaries; the
-    back sides of a two-sided mesh get charts of their own in the same atlas (back=False leaves
-    them out: a back that no light reaches needs no texels)."""
-    return _core("lightmap").run(iter_unwrap_chunk(chunk, mesh, texel_density, padding, max_size, back))
+    topology) into a Layout with an image of its own. Charts never cross sharp edges, UV seams or
+    material boundaries; the back sides of a two-sided mesh get charts of their own in the same
+    atlas when `back` is True (None: whenever the mesh is two-sided)."""
+    return _core("unwrap").run(iter_unwrap_chunk(chunk, mesh, texel_density, padding, max_size, back))
 
 
 def iter_unwrap_chunk(chunk, mesh, texel_density, padding=4, max_size=4096, back=None):
     """unwrap_chunk as a generator: yields None while xatlas works, returns the Layout."""
+    unwrap = _core("unwrap")
+    prepared = _prepare(chunk, mesh, back)
+    part = unwrap.Part(prepared.vertices, prepared.sides.polygons, prepared.sides.region,
+                       prepared.sides.triangles, prepared.sides.tri_polygon)
+    uw, = yield from unwrap.iter_unwrap_parts([part], texel_density, padding, max_size, power_of_two=False)
+    prepared.unwrap = uw
+    return prepared
+
+
+def _prepare(chunk, mesh, back):
+    """A Layout without its unwrap yet: the mesh's polygons and (if asked) their back sides, split
+    into regions that charts must not cross."""
     two = bool(chunk.two_sided) if back is None else bool(back and chunk.two_sided)
     unwrap = _core("unwrap")
     loop_start, loop_total, corner_vert, mat, edges, cut = _mesh_topology(mesh)
@@ -91,21 +115,19 @@ def iter_unwrap_chunk(chunk, mesh, texel_density, padding=4, max_size=4096, back
     polys_c = [np.arange(s, s + n) for s, n in zip(loop_start, loop_total)]
     sides = unwrap.add_back_sides(polys_c, region, two, triangles=chunk.tris, tri_polygon=chunk.tri_poly)
     # the unwrap's vertices are the mesh's corners (a back corner is its input corner: same place)
-    verts = np.asarray(chunk.world, np.float64)
-    uw = yield from unwrap.iter_unwrap(verts, sides.polygons, sides.region, texel_density=texel_density, padding=padding,
-                                       max_size=max_size, triangles=sides.triangles, tri_polygon=sides.tri_polygon)
     T = len(chunk.tris)
-    tri_faces = chunk.faces.start + sides.tri_source
-    tri_sides = np.where(np.arange(len(sides.tri_source)) < T, 1, -1)
-    return Layout(object_name=chunk.object_name, unwrap=uw, sides=sides, vertices=verts,
-                  n_corners=L, tri_faces=np.asarray(tri_faces, np.int64), tri_sides=tri_sides,
+    return Layout(object_name=chunk.object_name, unwrap=None, sides=sides,
+                  vertices=np.asarray(chunk.world, np.float64), n_corners=L,
+                  tri_faces=np.asarray(chunk.faces.start + sides.tri_source, np.int64),
+                  tri_sides=np.where(np.arange(len(sides.tri_source)) < T, 1, -1),
                   two_sided=two, dark_back=bool(chunk.two_sided and not two))
 
 
-def layout_from_uv(chunk, mesh):
+def layout_from_uv(chunk, mesh, back=None):
     """The Layout of an earlier bake, from the mesh's RadiosityUV (and .back) maps and the image size
     they were packed for, or None when they are missing or no longer fit the mesh (re-bake without
-    a new unwrap: the user's edits to RadiosityUV are kept)."""
+    a new unwrap: the user's edits to RadiosityUV are kept). With `back` given (True / False), a
+    two-sided mesh's layout must have (or not have) back charts to be kept."""
     unwrap = _core("unwrap")
     size = mesh.get(SIZE_PROP)
     front = read_uv(mesh, UV_NAME)
@@ -115,6 +137,8 @@ def layout_from_uv(chunk, mesh):
         return None
     two = back_uv is not None
     if chunk.two_sided and not two and not mesh.get(DARK_BACK_PROP):
+        return None
+    if back is not None and chunk.two_sided and two != bool(back):
         return None
     W, H, padding = (int(x) for x in size)
     loop_start, loop_total, corner_vert, *_ = _mesh_topology(mesh)
@@ -140,7 +164,7 @@ def layout_from_uv(chunk, mesh):
     return Layout(object_name=chunk.object_name, unwrap=uw, sides=sides, vertices=np.asarray(chunk.world, np.float64),
                   n_corners=L, tri_faces=np.asarray(chunk.faces.start + sides.tri_source, np.int64),
                   tri_sides=np.where(np.arange(len(sides.tri_source)) < T, 1, -1), two_sided=two,
-                  dark_back=bool(chunk.two_sided and not two))
+                  dark_back=bool(chunk.two_sided and not two), page=str(mesh.get(PAGE_PROP, "")))
 
 
 def bake_chunk(result, layout, quantity="radiance", **options):
@@ -169,13 +193,15 @@ def _ensure_oiio():
         expose()
 
 
-def write_lightmap(lm, directory, object_name, half=True):
-    """Write `<object>_radiosity.exr` (a safe name) into `directory`; returns the path."""
+def write_lightmap(lm, directory, object_name, half=True, filename=None, objects=None):
+    """Write `<object>_radiosity.exr` (a safe name), or `filename`, into `directory`; returns the
+    path. `objects` names the objects whose charts the image holds (metadata)."""
     _ensure_oiio()
     imageio = _core("imageio")
     os.makedirs(directory, exist_ok=True)
-    path = os.path.join(directory, imageio.lightmap_filename(object_name))
+    path = os.path.join(directory, filename or imageio.lightmap_filename(object_name))
     imageio.write_exr(path, lm.image, half=half, metadata={"radiosity:object": object_name,
+                                                          "radiosity:objects": ", ".join(objects or [object_name]),
                                                           "radiosity:content": lm.quantity})
     return path
 
@@ -208,24 +234,53 @@ def _write_uv(mesh, name, uv):
     return layer
 
 
+def user_uv_maps(mesh):
+    """The names of the mesh's own UV maps (every one this add-on did not make), in order."""
+    return [l.name for l in mesh.uv_layers if l.name not in OUR_UV_MAPS]
+
+
+def _arrange_uv_maps(mesh, front, back):
+    """Write our UV maps after the user's: [user maps..., RadiosityUV.base if there is none,
+    RadiosityUV, RadiosityUV.back if given]. Blender cannot reorder UV maps, so when ours are out of
+    place (the user added a map after a bake) only ours are removed and made again; the user's
+    maps are never touched."""
+    layers = mesh.uv_layers
+    users = user_uv_maps(mesh)
+    want = users + ([UV_BASE_NAME] if not users else []) + [UV_NAME] + ([UV_BACK_NAME] if back is not None else [])
+    data = {UV_BASE_NAME: front, UV_NAME: front, UV_BACK_NAME: back}
+    if len(want) > 8:
+        raise rc.RadiosityError(f"mesh '{mesh.name}' has {len(users)} UV maps: Blender allows 8, and the "
+                                f"lightmap needs {len(want) - len(users)} more (remove one of its UV maps)")
+    if [l.name for l in layers] != want:
+        for name in OUR_UV_MAPS:
+            if layers.get(name) is not None:
+                layers.remove(layers[name])
+    for name in want[len(users):]:
+        _write_uv(mesh, name, data[name])
+
+
 def set_uv_maps(mesh, layout):
-    """Create or replace `RadiosityUV` (and `RadiosityUV.back` for two-sided meshes) from a Layout,
-    leaving the other UV maps, the active one and the render one as they were. A mesh without UV
-    maps gets RadiosityUV as its only (hence active) map."""
+    """Create or replace `RadiosityUV` (and `RadiosityUV.back` for two-sided meshes with back
+    texels) from a Layout, as the mesh's second UV map when it has one of its own (after all of them
+    when it has several; a mesh without any gets `RadiosityUV.base`, a copy, as its first), leaving
+    the user's UV maps, the active one and the render one as they were."""
     uw, sides, L = layout.unwrap, layout.sides, layout.n_corners
     if len(mesh.loops) != L:
         raise rc.RadiosityError(f"mesh '{mesh.name}' has {len(mesh.loops)} corners, the layout {L}")
     state = _uv_state(mesh)
-    _write_uv(mesh, UV_NAME, uw.uv[:L])
+    back = None
     if layout.two_sided:
         back = np.zeros((L, 2))
         back[sides.corner_source[L:]] = uw.uv[L:]
-        _write_uv(mesh, UV_BACK_NAME, back)
-    elif mesh.uv_layers.get(UV_BACK_NAME) is not None:
-        mesh.uv_layers.remove(mesh.uv_layers[UV_BACK_NAME])
+    _arrange_uv_maps(mesh, uw.uv[:L], back)
     _restore_uv_state(mesh, state)
+    if not user_uv_maps(mesh):
+        # no map of the user's: the copy in the first slot is the active and the render map
+        mesh.uv_layers.active = mesh.uv_layers[UV_BASE_NAME]
+        mesh.uv_layers[UV_BASE_NAME].active_render = True
     mesh[SIZE_PROP] = [int(uw.size[0]), int(uw.size[1]), int(uw.padding)]
     mesh[DARK_BACK_PROP] = int(layout.dark_back)
+    mesh[PAGE_PROP] = layout.page
     mesh.update()
 
 
@@ -249,24 +304,37 @@ def set_linear(image):
     raise rc.RadiosityError("this Blender has no linear Rec.709 colour space")
 
 
+def page_of(ob):
+    """The page (image name tag) an object's RadiosityUV maps into, or ''."""
+    mesh = getattr(ob, "data", None)
+    return str(mesh.get(PAGE_PROP, "")) if mesh is not None and hasattr(mesh, "get") else ""
+
+
+def page_image(page):
+    """The image this add-on loaded for a page, or None."""
+    return next((im for im in bpy.data.images if page and im.get(IMAGE_TAG) == page), None) if page else None
+
+
 def lightmap_image(object_name):
-    """The image this add-on loaded as `object_name`'s lightmap, or None."""
-    return next((im for im in bpy.data.images if im.get(IMAGE_TAG) == object_name), None)
+    """The image this add-on loaded as `object_name`'s lightmap (the page its RadiosityUV maps
+    into), or None."""
+    ob = bpy.data.objects.get(object_name)
+    return page_image(page_of(ob)) if ob is not None else None
 
 
-def load_lightmap(path, object_name):
+def load_lightmap(path, page):
     """Load (or reload) the EXR at `path` as a Blender image named after its file, tagged with the
-    object it belongs to. Reuses only an image this add-on loaded before for the same object."""
+    page it holds. Reuses only an image this add-on loaded before for the same page."""
     path = os.path.abspath(path)
     stem = os.path.splitext(os.path.basename(path))[0]
-    image = lightmap_image(object_name)
+    image = page_image(page)
     if image is not None:
         image.filepath = path
         image.reload()
     else:
         image = bpy.data.images.load(path, check_existing=False)
         image.name = stem
-        image[IMAGE_TAG] = object_name
+        image[IMAGE_TAG] = page
     set_linear(image)
     image.alpha_mode = "NONE"
     image.use_fake_user = True   # no material uses it (unless previewed): kept when the .blend is saved
@@ -411,9 +479,27 @@ def bake_objects(result, targets, directory, **options):
     return _core("lightmap").run(iter_bake_objects(result, targets, directory, **options))
 
 
+def _pick(value, ob, cast):
+    """A setting given as one value or as a function of the object (per-object overrides)."""
+    return cast(value(ob) if callable(value) else value)
+
+
+def _page_names(prefix, count, taken):
+    """`count` page names '<prefix>_lightmap_<n>' (a safe file stem) whose n no other page uses."""
+    imageio = _core("imageio")
+    out, n = [], 0
+    while len(out) < count:
+        name = imageio.safe_name(prefix, suffix=f"_lightmap_{n}")
+        if name not in taken:
+            out.append(name)
+        n += 1
+    return out
+
+
 def iter_bake_objects(result, targets, directory, *, texel_density=32.0, padding=4, max_size=4096,
                       content="radiance", half=True, preview=False, samples=3, stitch_across=True,
-                      unwrap_again=False, rgbm_range=None, skip_dark_backs=True):
+                      unwrap_again=False, rgbm_range=None, skip_dark_backs=True, back_texels=False,
+                      atlas="shared", page_prefix=None):
     """Lightmaps for writeback.Writer.targets [(chunk, object)] after a solve, as a generator that
     yields a Progress between steps of at most a few tenths of a second (xatlas runs in a child
     process meanwhile; texels are evaluated in chunks) and returns (records, report lines):
@@ -423,118 +509,243 @@ def iter_bake_objects(result, targets, directory, *, texel_density=32.0, padding
             ...
         records, lines = p.records, p.lines
 
-    Each object is unwrapped, its texels evaluated, `<object>_radiosity.exr` written into
-    `directory`, `RadiosityUV` set and the image loaded (and the preview shown if asked). Nothing
-    is written before every object's texels are known (then objects are written one by one: a
-    caller that stops during writing keeps the objects in `records`). Edges where two objects meet
-    are stitched across their images (stitch_across). A mesh that already has RadiosityUV from an
-    earlier bake keeps it (the density then comes from that layout) unless unwrap_again.
-    `texel_density` is one number for all objects or a function object -> density (per-object
-    overrides). With rgbm_range, an 8-bit RGBM PNG (<object>_radiosity.png, decode
-    (rgb * a)^2 * range) is written next to each EXR. Two-sided meshes whose back no light reaches
-    (the outside of a closed room) get no back charts (skip_dark_backs): their back faces are black
-    in the preview. A record is a dict with object, path, image, size, charts, texel_density,
-    texels, seconds per stage and seam_jump."""
+    atlas="shared" (default) packs the objects' charts into as few power-of-two images of at most
+    max_size as they need at one texel density (`<page_prefix>_lightmap_<n>.exr`, the prefix
+    defaulting to the first object's scene name); atlas="object" gives each object its own image
+    (`<object>_radiosity.exr`, power-of-two too). `texel_density` is one number, or a function
+    object -> density (per-object overrides: such an object's charts are scaled within the
+    shared image). Two-sided meshes get back-side texels (RadiosityUV.back) only where
+    `back_texels` (a bool, or a function object -> bool) asks for them and some light reaches the
+    back (skip_dark_backs); otherwise their back faces are black in the preview and engines show
+    the front's texels on both sides. A mesh that already has RadiosityUV from an earlier bake
+    keeps it (and its page keeps its layout when every object on it is baked again) unless
+    unwrap_again. Nothing is written before every page's texels are known; then pages are written
+    one by one (a caller that stops during writing keeps the objects in `records`). Edges where
+    objects on different pages meet are stitched across their images (stitch_across; objects on one
+    page are stitched with the page). With rgbm_range, an 8-bit RGBM PNG (decode (rgb * a)^2 *
+    range) is written next to each EXR. A record (one per object) is a dict with object, page,
+    path, rgbm, image, size (of its page), charts, texel_density, texels, seconds per stage and
+    seam_jump."""
     import time
-    records, lines, baked = [], [], []
-    todo = [(chunk, ob) for chunk, ob in targets]
-    # the phase's share of the whole: unwrapping, texels, seams and writing, by triangles
-    weight = np.array([max(len(chunk.tris), 1) for chunk, _ in todo], np.float64)
-    share = weight / max(weight.sum(), 1.0)
-    U, E, S = 0.3, 0.6, 0.05         # unwrap, evaluate, seams; writing is the rest
-    done = 0.0
+    unwrap = _core("unwrap")
+    imageio = _core("imageio")
+    if atlas not in ATLAS_MODES:
+        raise rc.RadiosityError(f"lightmap atlas {atlas!r} is not one of {', '.join(ATLAS_MODES)}")
+    if content not in CONTENTS:
+        raise rc.RadiosityError(f"lightmap content {content!r} is not one of {', '.join(CONTENTS)}")
+    records, lines = [], []
+    U, E, S = 0.3, 0.6, 0.05         # unwrap, texels, seams; writing is the rest
 
     def progress(phase, f):
         return Progress(phase, float(min(max(f, 0.0), 1.0)), records, lines)
 
-    for k, (chunk, ob) in enumerate(todo):
+    # -- what each object asks for, and which earlier layouts are kept
+    todo = []      # (chunk, ob, density, back, kept Layout or None)
+    for chunk, ob in targets:
         if not chunk.same_topology or len(chunk.faces) == 0:
             lines.append(f"'{ob.name}': modifiers change its topology, no lightmap (apply them to bake one)")
             continue
-        base = (U + E) * done
-        yield progress(f"unwrapping {ob.name}", base)
-        t0 = time.perf_counter()
-        layout = None if unwrap_again else layout_from_uv(chunk, ob.data)
-        density = float(texel_density(ob) if callable(texel_density) else texel_density)
-        if layout is None:
-            steps = iter_unwrap_chunk(chunk, ob.data, density, padding=padding, max_size=max_size,
-                                      back=_back_is_lit(result, chunk, content) if skip_dark_backs else None)
-            while True:
-                try:
-                    next(steps)
-                except StopIteration as stop:
-                    layout = stop.value
-                    break
-                yield progress(f"unwrapping {ob.name}", base)
-        done += share[k]
+        wants_back = _pick(back_texels, ob, bool)
+        back = bool(wants_back and (not skip_dark_backs or _back_is_lit(result, chunk, content)))
+        kept = None
+        if not unwrap_again and ob.data.get(ATLAS_PROP) == atlas:
+            kept = layout_from_uv(chunk, ob.data, back=back)
+        todo.append((chunk, ob, _pick(texel_density, ob, float), back, kept))
+    if not todo:
+        yield progress("done", 1.0)
+        return records, lines
+    holders = {}   # page -> the objects whose mesh points into it (all of Blender's, not only ours)
+    for other in bpy.data.objects:
+        if other.type == "MESH" and page_of(other):
+            holders.setdefault(page_of(other), set()).add(other.name)
+    pages = {}     # page name -> [index into todo]
+    for k, (chunk, ob, density, back, kept) in enumerate(todo):
+        if kept is not None and kept.page:
+            pages.setdefault(kept.page, []).append(k)
+    # a page keeps its layout only when every object on it is baked again with a layout that still fits
+    for page, ks in list(pages.items()):
+        sizes = {tuple(todo[k][4].unwrap.size) for k in ks}
+        if not holders.get(page, set()) <= {todo[k][1].name for k in ks} or len(sizes) != 1:
+            del pages[page]
+    kept_pages = set(pages)
+    fresh = [k for k in range(len(todo)) if not any(k in ks for ks in pages.values())]
+
+    # -- unwrap the rest: one xatlas run per page
+    weight = np.array([max(len(todo[k][0].tris), 1) for k in range(len(todo))], np.float64)
+    share = weight / weight.sum()
+    layouts = {}
+    t0 = time.perf_counter()
+    for page, ks in pages.items():
+        for k in ks:
+            layouts[k] = todo[k][4]
+    if fresh:
+        yield progress(f"unwrapping {todo[fresh[0]][1].name}", 0.0)
+        prepared, parts = {}, []
+        base_density = max(todo[k][2] for k in fresh) if atlas == "shared" else None
+        for n, k in enumerate(fresh):
+            chunk, ob, density, back, _ = todo[k]
+            prepared[k] = _prepare(chunk, ob.data, back)
+            d0 = base_density if base_density else density
+            lay = prepared[k]
+            parts.append(unwrap.Part(lay.vertices, lay.sides.polygons, lay.sides.region, lay.sides.triangles,
+                                     lay.sides.tri_polygon, scale=density / d0))
+            yield progress(f"unwrapping {ob.name}", U * 0.1 * (n + 1) / len(fresh))
+        if atlas == "shared":
+            steps = unwrap.iter_pack(parts, base_density, padding, max_size, shared=True)
+            packed = yield from _forward(steps, lambda _: progress(
+                f"unwrapping {len(fresh)} objects into a shared atlas", U * 0.1))
+        else:
+            packed = []
+            for n, k in enumerate(fresh):
+                group = yield from _forward(
+                    unwrap.iter_pack([parts[n]], todo[k][2], padding, max_size, shared=False),
+                    lambda _: progress(f"unwrapping {todo[k][1].name}", U * (0.1 + 0.9 * n / len(fresh))))
+                packed.append(([n], group[0][1]))
+        if atlas == "shared":
+            prefix = page_prefix or _scene_name(todo[fresh[0]][1])
+            # pages that objects not unwrapped now still use stay as they are: new pages take other names
+            moving = {todo[k][1].name for k in fresh}
+            taken = kept_pages | {p for p, who in holders.items() if who - moving}
+            new_names = _page_names(prefix, len(packed), taken)
+        else:
+            new_names = [imageio.safe_name(todo[fresh[group[0]]][1].name) for group, _ in packed]
+        for name, (group, uws) in zip(new_names, packed):
+            pages[name] = []
+            for n, uw in zip(group, uws):
+                k = fresh[n]
+                # the texels are evaluated for the uvs the mesh will hold (float32), as a re-bake reads them
+                uw.uv = uw.uv.astype(np.float32).astype(np.float64)
+                prepared[k].unwrap, prepared[k].page = uw, name
+                layouts[k] = prepared[k]
+                pages[name].append(k)
+    t_unwrap = time.perf_counter() - t0
+
+    # -- texels, one page at a time
+    baked, done = [], 0.0
+    page_list = list(pages.items())
+    for name, ks in page_list:
+        ks = sorted(ks)
+        page_share = share[ks].sum()
+        uws = [layouts[k].unwrap for k in ks]
+        whole, voff = unwrap.concatenate(uws)
+        verts = np.concatenate([layouts[k].vertices for k in ks])
+        tri_faces = np.concatenate([layouts[k].tri_faces for k in ks])
+        tri_sides = np.concatenate([layouts[k].tri_sides for k in ks])
         t1 = time.perf_counter()
-        steps = iter_bake_chunk(result, layout, content, samples=samples)
-        while True:
-            try:
-                f = next(steps)
-            except StopIteration as stop:
-                lm = stop.value
-                break
-            yield progress(f"texels {ob.name}", base + (U + E * f) * share[k])
-        baked.append((ob, layout, lm, t1 - t0, time.perf_counter() - t1, density))
-    # objects that meet edge to edge (modular walls, floor tiles) get matching texels along the edge
+        label = todo[ks[0]][1].name if len(ks) == 1 else f"{name} ({len(ks)} objects)"
+        steps = _core("lightmap").iter_bake(result, whole, verts, quantity=content, samples=samples,
+                                            tri_faces=tri_faces, tri_sides=tri_sides)
+        lm = yield from _forward(steps, lambda f: progress(f"texels {label}", U + E * (done + page_share * f)))
+        done += page_share
+        baked.append((name, ks, whole, verts, tri_faces, tri_sides, lm, time.perf_counter() - t1))
+    # pages whose objects meet edge to edge (modular walls, floor tiles) get matching texels there
     across = (0, 0.0, 0.0)
     if stitch_across and len(baked) > 1:
         yield progress("seams", U + E)
         across = _core("lightmap").stitch_objects(
-            [(lm, layout.unwrap, layout.vertices, layout.tri_sides, layout.tri_faces) for _, layout, lm, *_ in baked])
-    for n, (ob, layout, lm, t_unwrap, t_eval, layout_density) in enumerate(baked):
-        yield progress(f"writing {_core('imageio').lightmap_filename(ob.name)}", U + E + S + (1 - U - E - S) * n / len(baked))
+            [(lm, whole, verts, ts, tf) for _, _, whole, verts, tf, ts, lm, _ in baked])
+
+    # -- write: the image, then each object's UV maps, image and preview
+    for n, (name, ks, whole, verts, tri_faces, tri_sides, lm, t_eval) in enumerate(baked):
+        filename = name + ".exr"
+        yield progress(f"writing {filename}", U + E + S + (1 - U - E - S) * n / len(baked))
         t2 = time.perf_counter()
-        path = write_lightmap(lm, directory, ob.name, half=half)
+        obs = [todo[k][1] for k in ks]
+        path = write_lightmap(lm, directory, obs[0].name, half=half, filename=filename,
+                              objects=[ob.name for ob in obs])
         png = None
         if rgbm_range:                       # (write_lightmap made OpenImageIO importable)
             png = os.path.splitext(path)[0] + ".png"
-            _core("imageio").write_rgbm_png(png, lm.image, float(rgbm_range))
-        set_uv_maps(ob.data, layout)
-        image = load_lightmap(path, ob.name)
-        if preview:
-            enable_preview(ob, image)
-        uw = layout.unwrap
-        rec = {"object": ob.name, "path": path, "rgbm": png, "image": image.name, "size": tuple(uw.size),
-               "charts": uw.chart_count, "texel_density": uw.texel_density, "texels": lm.stats["texels"],
-               "unwrap_seconds": t_unwrap, "eval_seconds": t_eval, "write_seconds": time.perf_counter() - t2,
-               "seam_jump": lm.stats.get("seam_jump_after")}
-        records.append(rec)
-        if uw.texel_density == uw.texel_density and uw.texel_density < layout_density * 0.999:
-            lines.append(f"'{ob.name}': lightmap capped at {max_size} px, {uw.texel_density:.3g} texels per unit")
-        lines.extend(f"'{ob.name}': {w}" for w in uw.warnings)
+            imageio.write_rgbm_png(png, lm.image, float(rgbm_range))
+        for k, ob in zip(ks, obs):
+            set_uv_maps(ob.data, layouts[k])
+            ob.data[ATLAS_PROP] = atlas
+        image = load_lightmap(path, name)
+        for k, ob in zip(ks, obs):
+            if preview:
+                enable_preview(ob, image)
+        texels_of = _texels_per_part(lm, whole, [len(layouts[k].unwrap.corner_start) - 1 for k in ks])
+        for i, (k, ob) in enumerate(zip(ks, obs)):
+            uw = layouts[k].unwrap
+            records.append({"object": ob.name, "page": name, "path": path, "rgbm": png, "image": image.name,
+                            "size": tuple(int(x) for x in uw.size), "charts": uw.chart_count,
+                            "texel_density": uw.texel_density, "texels": int(texels_of[i]),
+                            "unwrap_seconds": t_unwrap * share[k] if k in fresh else 0.0,
+                            "eval_seconds": t_eval * share[k] / share[ks].sum(),
+                            "write_seconds": time.perf_counter() - t2, "seam_jump": lm.stats.get("seam_jump_after")})
+            lines.extend(f"'{ob.name}': {w}" for w in uw.warnings)
+    # images of pages no object points into any more (a bake that needs fewer pages than the last)
+    held = {page_of(ob) for ob in bpy.data.objects if ob.type == "MESH"}
+    for page in set(holders) - held:
+        im = page_image(page)
+        if im is not None:
+            bpy.data.images.remove(im)
     if across[0]:
-        lines.append(f"Lightmap seams between objects: {across[0]} samples, largest jump {across[1]:.3g} -> {across[2]:.3g}")
+        lines.append(f"Lightmap seams between images: {across[0]} samples, largest jump {across[1]:.3g} -> {across[2]:.3g}")
     if records:
-        lines.append(f"Wrote {len(records)} lightmaps ({content}) to {directory}")
+        sizes = ", ".join(f"{W} x {H}" for W, H in (lm.image.shape[1::-1] for *_, lm, _ in baked))
+        lines.append(f"Wrote {len(baked)} lightmap image{'s' if len(baked) != 1 else ''} ({content}) "
+                     f"for {len(records)} objects to {directory}: {sizes}")
     yield progress("done", 1.0)
     return records, lines
 
 
+def _texels_per_part(lm, whole, polygon_counts):
+    """Covered texels of each object on a page (its charts are those of its polygons)."""
+    part_of_poly = np.repeat(np.arange(len(polygon_counts)), polygon_counts)
+    part_of_chart = np.full(max(int(whole.chart.max(initial=-1)) + 1, 1), -1, np.int64)
+    ok = whole.chart >= 0
+    part_of_chart[whole.chart[ok]] = part_of_poly[ok]
+    c = lm.chart[lm.covered]
+    c = part_of_chart[c[c >= 0]]
+    return np.bincount(c[c >= 0], minlength=len(polygon_counts))
+
+
+def _forward(steps, make):
+    """Generator: pass a sub-generator's yields on as make(value) and return its value."""
+    while True:
+        try:
+            value = next(steps)
+        except StopIteration as stop:
+            return stop.value
+        yield make(value)
+
+
+def _scene_name(ob):
+    scenes = getattr(ob, "users_scene", ())
+    return scenes[0].name if scenes else "Scene"
+
+
 def clear_lightmaps(objects):
-    """Remove what this add-on made for lightmaps on `objects`: previews, RadiosityUV maps and the
-    tagged images. Returns the names of the objects cleared."""
-    done = []
+    """Remove what this add-on made for lightmaps on `objects`: previews, its UV maps and the
+    tagged images (a page shared with objects not cleared stays). Returns the names of the objects
+    cleared."""
+    done, pages = [], set()
+    objects = [ob for ob in objects if ob.type == "MESH"]
     for ob in objects:
-        if ob.type != "MESH":
-            continue
         hit = disable_preview(ob)
         mesh = ob.data
         state = _uv_state(mesh)
+        if page_of(ob):
+            pages.add(page_of(ob))
         # only UV maps this add-on wrote (set_uv_maps marks the mesh): a user's own map of that name stays
-        for name in ((UV_NAME, UV_BACK_NAME) if SIZE_PROP in mesh else ()):
+        for name in (OUR_UV_MAPS if SIZE_PROP in mesh else ()):
             layer = mesh.uv_layers.get(name)
             if layer is not None:
                 mesh.uv_layers.remove(layer)
                 hit = True
         _restore_uv_state(mesh, state)
-        for prop in (SIZE_PROP, DARK_BACK_PROP):
+        for prop in (SIZE_PROP, DARK_BACK_PROP, PAGE_PROP, ATLAS_PROP):
             if prop in mesh:
                 del mesh[prop]
-        for im in [im for im in bpy.data.images if im.get(IMAGE_TAG) == ob.name]:
+        for im in [im for im in bpy.data.images if im.get(IMAGE_TAG) == ob.name]:   # before pages
             bpy.data.images.remove(im)
             hit = True
         if hit:
             done.append(ob.name)
+    still = {page_of(ob) for ob in bpy.data.objects if ob.type == "MESH"}
+    for page in pages - still:
+        im = page_image(page)
+        if im is not None:
+            bpy.data.images.remove(im)
     return done

@@ -165,11 +165,11 @@ def _generate(meshes, density, padding):
     }))
 
 
-def unwrap(vertices, polygons, region=None, texel_density=32.0, padding=4, max_size=4096,
-           triangles=None, tri_polygon=None):
-    """iter_unwrap at once: the Unwrap."""
-    steps = iter_unwrap(vertices, polygons, region, texel_density=texel_density, padding=padding,
-                        max_size=max_size, triangles=triangles, tri_polygon=tri_polygon)
+POWER_SLACK = 0.15    # power_of_two: the density may drop this much to save a doubling of the image
+
+
+def run(steps):
+    """Exhaust one of this module's generators and return its value."""
     while True:
         try:
             next(steps)
@@ -177,14 +177,29 @@ def unwrap(vertices, polygons, region=None, texel_density=32.0, padding=4, max_s
             return stop.value
 
 
+def _pow2(n):
+    """The smallest power of two >= n (and >= 4)."""
+    return max(4, 1 << max(int(np.ceil(np.log2(max(float(n), 1.0)))), 0))
+
+
+def unwrap(vertices, polygons, region=None, texel_density=32.0, padding=4, max_size=4096,
+           triangles=None, tri_polygon=None, power_of_two=False):
+    """iter_unwrap at once: the Unwrap."""
+    return run(iter_unwrap(vertices, polygons, region, texel_density=texel_density, padding=padding,
+                           max_size=max_size, triangles=triangles, tri_polygon=tri_polygon,
+                           power_of_two=power_of_two))
+
+
 def iter_unwrap(vertices, polygons, region=None, texel_density=32.0, padding=4, max_size=4096,
-                triangles=None, tri_polygon=None):
+                triangles=None, tri_polygon=None, power_of_two=False):
     """Generator (yields None while xatlas works, returns the Unwrap): unwrap and pack polygons into one atlas at `texel_density` texels per scene unit, charts
     `padding` texels apart. If the atlas would exceed `max_size` texels on a side, the density is
     lowered until it fits (Unwrap.texel_density says what was used). `triangles` (T,3 corner indices
     into the concatenated corners) and `tri_polygon` (T,) give the caller's own triangulation (the
     one its solver faces use, e.g. Blender's loop triangles); by default polygons are triangulated
-    here (triangulate_polygons)."""
+    here (triangulate_polygons). With power_of_two the image's width and height are powers of two
+    (max_size is rounded down to one): the charts keep the density and sit in the image's lower
+    left, unless lowering the density by at most POWER_SLACK halves the image."""
     V = np.asarray(vertices, dtype=np.float64)
     if V.ndim != 2 or V.shape[1] != 3 or not np.all(np.isfinite(V)):
         raise RadiosityError("unwrap: vertices must be a finite (V,3) array")
@@ -212,7 +227,9 @@ def iter_unwrap(vertices, polygons, region=None, texel_density=32.0, padding=4, 
             raise RadiosityError("unwrap: a triangle uses corners of another polygon")
     warnings = []
     reg = reg.copy()
-    density = float(texel_density)
+    density, capped = float(texel_density), False
+    if power_of_two:
+        max_size = 1 << int(np.floor(np.log2(max_size)))
     for attempt in range(2):
         # one xatlas mesh per region; positions by (region, vertex) so regions never weld
         meshes, tri_sets = [], []
@@ -229,8 +246,20 @@ def iter_unwrap(vertices, polygons, region=None, texel_density=32.0, padding=4, 
             if max(w, h) <= max_size:
                 break
             density *= 0.97 * (max_size - 2 * padding) / max(w, h)
+            capped = True
         else:
             raise RadiosityError(f"unwrap: could not fit the atlas into {max_size} texels")
+        if power_of_two:
+            # just over a power of two: a slightly lower density saves half or three quarters of the image
+            side = max(w, h)
+            half = _pow2(side) // 2
+            if half >= 4 and side > half and side <= (1 + POWER_SLACK) * half:
+                lower = density * 0.98 * max(half - 2 * padding, 1) / max(side - 2 * padding, 1)
+                if lower >= density * (1 - POWER_SLACK):
+                    smaller = yield from _generate(meshes, lower, padding)
+                    if max(smaller["width"], smaller["height"]) <= half and smaller["atlas_count"] == 1:
+                        atlas, density = smaller, lower
+                        w, h = atlas["width"], atlas["height"]
         if atlas["atlas_count"] != 1:
             raise RadiosityError(f"unwrap: xatlas made {atlas['atlas_count']} atlases, expected 1")
         tri_uv = np.zeros((len(tris), 3, 2))
@@ -270,7 +299,14 @@ def iter_unwrap(vertices, polygons, region=None, texel_density=32.0, padding=4, 
             uv[c] = uv[start[p] + ok[0]] if ok.size else 0.0
         warnings.append(f"{missing.size} corners lie only on degenerate triangles")
     np.clip(uv, 0.0, 1.0, out=uv)
-    return Unwrap(uv=uv, corner_start=start, size=(atlas["width"], atlas["height"]), chart=poly_chart,
+    size = (atlas["width"], atlas["height"])
+    if power_of_two:
+        # the same texels in a larger image: uv scales by the atlas's share of each side
+        size = (_pow2(size[0]), _pow2(size[1]))
+        uv *= [atlas["width"] / size[0], atlas["height"] / size[1]]
+    if capped:
+        warnings.append(f"lightmap capped at {max_size} px: {density:.3g} texels per unit instead of {float(texel_density):.3g}")
+    return Unwrap(uv=uv, corner_start=start, size=size, chart=poly_chart,
                   chart_count=atlas["chart_count"], texel_density=density, padding=int(padding),
                   triangles=tris, tri_polygon=tri_poly, corner_vertex=corner_vertex, region=reg, warnings=warnings)
 
@@ -325,3 +361,133 @@ def add_back_sides(polygons, region, two_sided, triangles=None, tri_polygon=None
         out.tri_polygon = np.concatenate([tp, P + slot[p]])
         out.tri_source = np.concatenate([np.arange(len(T)), bt]).astype(np.int64)
     return out
+
+
+# -- several objects in one atlas -----------------------------------------------------------------
+@dataclass
+class Part:
+    """One object's share of a shared atlas: its vertices (world positions), polygons, regions and
+    triangles as unwrap() takes them, and its own density as a multiple of the atlas's (`scale`)."""
+    vertices: np.ndarray
+    polygons: list
+    region: np.ndarray
+    triangles: np.ndarray
+    tri_polygon: np.ndarray
+    scale: float = 1.0
+
+    def texels(self, density):
+        """An estimate of the texels its charts take at `density` (their area, padding left out)."""
+        V = np.asarray(self.vertices, np.float64)[np.concatenate(self.polygons)][self.triangles]
+        area = 0.5 * np.linalg.norm(np.cross(V[:, 1] - V[:, 0], V[:, 2] - V[:, 0]), axis=1).sum()
+        return float(area) * (density * self.scale) ** 2
+
+
+def concatenate(unwraps):
+    """One Unwrap of several (each with its own vertices, corners and polygons, all in one image):
+    indices are offset so that part k's vertex v is vertex offsets[k] + v of the vertices stacked
+    in order. Returns (Unwrap, vertex offsets)."""
+    if not unwraps:
+        raise RadiosityError("concatenate: no unwraps")
+    nv = [int(u.corner_vertex.max()) + 1 if len(u.corner_vertex) else 0 for u in unwraps]
+    voff = np.concatenate([[0], np.cumsum(nv)]).astype(np.int64)
+    coff = np.concatenate([[0], np.cumsum([len(u.uv) for u in unwraps])]).astype(np.int64)
+    poff = np.concatenate([[0], np.cumsum([len(u.corner_start) - 1 for u in unwraps])]).astype(np.int64)
+    charts, chart_base = [], 0
+    for u in unwraps:
+        c = np.asarray(u.chart, np.int64)
+        charts.append(np.where(c >= 0, c - (c[c >= 0].min() if (c >= 0).any() else 0) + chart_base, -1))
+        chart_base = int(charts[-1].max()) + 1 if (charts[-1] >= 0).any() else chart_base
+    first = unwraps[0]
+    return Unwrap(uv=np.concatenate([u.uv for u in unwraps]),
+                  corner_start=np.concatenate([u.corner_start[:-1] + coff[k] for k, u in enumerate(unwraps)] + [[coff[-1]]]),
+                  size=tuple(first.size), chart=np.concatenate(charts), chart_count=chart_base,
+                  texel_density=first.texel_density, padding=first.padding,
+                  triangles=np.concatenate([u.triangles + coff[k] for k, u in enumerate(unwraps)]),
+                  tri_polygon=np.concatenate([u.tri_polygon + poff[k] for k, u in enumerate(unwraps)]),
+                  corner_vertex=np.concatenate([u.corner_vertex + voff[k] for k, u in enumerate(unwraps)]),
+                  region=np.concatenate([u.region for u in unwraps]),
+                  warnings=[w for u in unwraps for w in u.warnings]), voff
+
+
+def iter_unwrap_parts(parts, texel_density=32.0, padding=4, max_size=4096, power_of_two=True):
+    """Generator (returns a list of Unwraps, one per Part, all in one image): several objects'
+    charts packed into one atlas by one xatlas run; each part's density is texel_density x its
+    scale. Regions of different parts never share a chart."""
+    if not parts:
+        return []
+    verts, polys, regs, tris, tri_polys = [], [], [], [], []
+    nv = nc = npoly = nreg = 0
+    bounds = []
+    for part in parts:
+        V = np.asarray(part.vertices, np.float64)
+        P = _polygons(part.polygons)
+        C = sum(len(p) for p in P)
+        r = np.asarray(part.region, np.int64).reshape(-1)
+        verts.append(V * float(part.scale))          # xatlas sees the part at its own density
+        polys.extend(p + nv for p in P)
+        regs.append(r + nreg)
+        tris.append(np.asarray(part.triangles, np.int64).reshape(-1, 3) + nc)
+        tri_polys.append(np.asarray(part.tri_polygon, np.int64).reshape(-1) + npoly)
+        bounds.append((nv, nc, npoly, len(tris[-1])))
+        nv, nc, npoly = nv + len(V), nc + C, npoly + len(P)
+        nreg += int(r.max()) + 1 if r.size else 0
+    whole = yield from iter_unwrap(np.concatenate(verts), polys, np.concatenate(regs), texel_density=texel_density,
+                                   padding=padding, max_size=max_size, triangles=np.concatenate(tris),
+                                   tri_polygon=np.concatenate(tri_polys), power_of_two=power_of_two)
+    out, t0 = [], 0
+    for k, part in enumerate(parts):
+        v0, c0, p0, T = bounds[k]
+        P = len(part.polygons)
+        C = int(whole.corner_start[p0 + P] - c0)
+        chart = whole.chart[p0:p0 + P]
+        out.append(Unwrap(uv=whole.uv[c0:c0 + C], corner_start=whole.corner_start[p0:p0 + P + 1] - c0,
+                          size=whole.size, chart=chart, chart_count=int(np.unique(chart[chart >= 0]).size),
+                          texel_density=whole.texel_density * float(part.scale), padding=whole.padding,
+                          triangles=whole.triangles[t0:t0 + T] - c0, tri_polygon=whole.tri_polygon[t0:t0 + T] - p0,
+                          corner_vertex=whole.corner_vertex[c0:c0 + C] - v0, region=whole.region[p0:p0 + P],
+                          warnings=list(whole.warnings) if k == 0 else []))
+        t0 += T
+    return out
+
+
+def plan_pages(texels, capacity):
+    """Groups of part indices for images of `capacity` texels each: the largest parts first, each
+    into the least filled group, as few groups as the total needs (a part larger than one image
+    gets a group of its own)."""
+    texels = np.asarray(texels, np.float64)
+    n = max(1, int(np.ceil(texels.sum() / max(capacity, 1.0))))
+    groups, load = [[] for _ in range(n)], np.zeros(n)
+    for i in np.argsort(-texels, kind="stable"):
+        g = int(np.argmin(load))
+        groups[g].append(int(i))
+        load[g] += texels[i]
+    return [sorted(g) for g in groups if g]
+
+
+PAGE_FILL = 0.5   # share of an image the charts of a shared atlas fill, padding and gaps left over
+
+
+def iter_pack(parts, texel_density=32.0, padding=4, max_size=4096, shared=True):
+    """Generator (returns [(part indices, [Unwrap])]): the parts in as few power-of-two images of at
+    most max_size as their texels need at one density (shared), or one image each. A group whose
+    atlas would need a lower density to fit is split in two and packed again; only a single part
+    too large for one image has its density lowered (its Unwrap's warnings say so)."""
+    if not shared:
+        queue = [[i] for i in range(len(parts))]
+    else:
+        est = [p.texels(texel_density) for p in parts]
+        queue = plan_pages(est, PAGE_FILL * max_size * max_size)
+    pages = []
+    while queue:
+        group = queue.pop(0)
+        uws = yield from iter_unwrap_parts([parts[i] for i in group], texel_density, padding, max_size)
+        if len(group) > 1 and any(w.startswith("lightmap capped") for w in uws[0].warnings):
+            est = np.array([parts[i].texels(texel_density) for i in group])
+            halves = plan_pages(est, est.sum() / 2 + 1e-9)
+            if len(halves) < 2:     # one part holds (nearly) all: keep it alone
+                big = int(np.argmax(est))
+                halves = [[big], [k for k in range(len(group)) if k != big]]
+            queue[:0] = [[group[k] for k in h] for h in halves if h]
+            continue
+        pages.append((group, uws))
+    return pages

@@ -56,11 +56,11 @@ def test_lightmaps_uv_maps_and_images(scene, tmp_path):
     before = {n: uv_data(box.data, n).copy() for n in ("UVMap", "Detail")}
     ext, result, targets = solve(sc)
     assert {ob.name for _, ob in targets} == {"Room", "Box/1", "Card"}
-    records, lines = lmb.bake_objects(result, targets, str(tmp_path), texel_density=24, padding=3)
+    records, lines = lmb.bake_objects(result, targets, str(tmp_path), texel_density=24, padding=3, back_texels=True)
     assert len(records) == 3, lines
     by = {r["object"]: r for r in records}
 
-    # UV maps: ours added, the user's untouched, active / render maps as they were
+    # UV maps: ours added after the user's two, the user's untouched, active / render maps as they were
     me = box.data
     assert [l.name for l in me.uv_layers] == ["UVMap", "Detail", lmb.UV_NAME]
     assert me.uv_layers.active.name == "UVMap"
@@ -75,8 +75,11 @@ def test_lightmaps_uv_maps_and_images(scene, tmp_path):
     assert not chunks["Box/1"].two_sided and chunks["Room"].two_sided and chunks["Card"].two_sided
     assert lmb.UV_BACK_NAME not in me.uv_layers
     card = bpy.data.objects["Card"]
-    assert [l.name for l in card.data.uv_layers] == [lmb.UV_NAME, lmb.UV_BACK_NAME]
-    assert [l.name for l in room.data.uv_layers] == [lmb.UV_NAME] and room.data[lmb.DARK_BACK_PROP] == 1
+    # meshes without UV maps of their own: RadiosityUV second, after a copy of it (TEXCOORD_1 in glTF)
+    assert [l.name for l in card.data.uv_layers] == [lmb.UV_BASE_NAME, lmb.UV_NAME, lmb.UV_BACK_NAME]
+    assert [l.name for l in room.data.uv_layers] == [lmb.UV_BASE_NAME, lmb.UV_NAME] and room.data[lmb.DARK_BACK_PROP] == 1
+    assert np.array_equal(uv_data(room.data, lmb.UV_BASE_NAME), uv_data(room.data, lmb.UV_NAME))
+    assert room.data.uv_layers.active.name == lmb.UV_BASE_NAME
     # the card's back charts hold its back side's light, not its front's
     cimg, _ = rc_imageio().read_image(by["Card"]["path"])
     cuv, cbuv = uv_data(card.data, lmb.UV_NAME), uv_data(card.data, lmb.UV_BACK_NAME)
@@ -92,12 +95,14 @@ def test_lightmaps_uv_maps_and_images(scene, tmp_path):
     lo, hi = sorted([front_v.max(), back_v.max()])
     assert hi > 2 * lo > 0      # the lamp's side and the room's side differ: two charts, not one
 
-    # files: safe names, one EXR per object; images linear Rec.709 colour, float, tagged
-    assert sorted(os.listdir(tmp_path)) == sorted(rc_imageio().lightmap_filename(n) for n in ("Room", "Box/1", "Card"))
-    assert "/" not in os.path.basename(by["Box/1"]["path"])
+    # files: one shared power-of-two page for the three objects; images linear Rec.709 colour, float, tagged
+    assert sorted(os.listdir(tmp_path)) == ["Scene_lightmap_0.exr"]
+    assert len({r["path"] for r in records}) == 1 and len({r["image"] for r in records}) == 1
     img = bpy.data.images[by["Box/1"]["image"]]
     assert img.colorspace_settings.name == "Linear Rec.709"
-    assert img.is_float and img[lmb.IMAGE_TAG] == "Box/1"
+    assert img.is_float and img[lmb.IMAGE_TAG] == "Scene_lightmap_0" == by["Box/1"]["page"]
+    assert all(n & (n - 1) == 0 for n in img.size)
+    assert lmb.lightmap_image("Room") == img
     W, H = img.size
     assert (W, H) == by["Box/1"]["size"]
     px = np.empty(W * H * 4, np.float32)
@@ -123,7 +128,8 @@ def test_lightmaps_uv_maps_and_images(scene, tmp_path):
         want = result.radiance_at(centre[None], [c.faces.start + tri])[0]
         if centre[2] < 1e-6:
             continue        # the bottom rests on the floor: buried, dark
-        assert np.allclose(got, want, rtol=0.03, atol=1e-4 * want.max()), (p.index, got, want)
+        # (the solution itself changes by up to 4 % within half a texel of these centres)
+        assert np.allclose(got, want, rtol=0.05, atol=1e-4 * want.max()), (p.index, got, want)
     bottom = [p for p in me.polygons if co[[me.loops[l].vertex_index for l in p.loop_indices]][:, 2].max() < 1e-6][0]
     u = uv[list(bottom.loop_indices)].mean(axis=0)
     assert lightmap.sample(px, (u * [W, H])[None])[0].max() == 0.0
@@ -131,7 +137,7 @@ def test_lightmaps_uv_maps_and_images(scene, tmp_path):
     # re-baking keeps RadiosityUV (a user may have edited it) and gives the same texels
     ours = uv_data(me, lmb.UV_NAME).copy()
     room_uv, card_uv = uv_data(room.data, lmb.UV_NAME).copy(), uv_data(card.data, lmb.UV_BACK_NAME).copy()
-    records1, _ = lmb.bake_objects(result, targets, str(tmp_path), texel_density=12, padding=2)
+    records1, _ = lmb.bake_objects(result, targets, str(tmp_path), texel_density=12, padding=2, back_texels=True)
     assert np.array_equal(uv_data(room.data, lmb.UV_NAME), room_uv)
     assert np.array_equal(uv_data(card.data, lmb.UV_BACK_NAME), card_uv)
     rec1 = next(r for r in records1 if r["object"] == "Box/1")
@@ -140,19 +146,21 @@ def test_lightmaps_uv_maps_and_images(scene, tmp_path):
     assert np.allclose(again, ref, rtol=1e-3, atol=1e-5)
     # unwrapping again replaces only our data: same maps, same images (reloaded), user's maps unchanged
     n_images = len(bpy.data.images)
-    records2, _ = lmb.bake_objects(result, targets, str(tmp_path), texel_density=12, padding=2, unwrap_again=True)
+    records2, _ = lmb.bake_objects(result, targets, str(tmp_path), texel_density=12, padding=2, unwrap_again=True,
+                                   back_texels=True)
     assert len(bpy.data.images) == n_images
     assert [l.name for l in me.uv_layers] == ["UVMap", "Detail", lmb.UV_NAME]
     assert me.uv_layers.active.name == "UVMap"
     for n, v in before.items():
         assert np.array_equal(uv_data(me, n), v)
     rec2 = next(r for r in records2 if r["object"] == "Box/1")
-    assert bpy.data.images[rec2["image"]].size[0] < W and not np.array_equal(uv_data(me, lmb.UV_NAME), ours)
+    assert rec2["texels"] < 0.5 * by["Box/1"]["texels"] and not np.array_equal(uv_data(me, lmb.UV_NAME), ours)
 
     # clearing removes exactly what the add-on made
     cleared = lmb.clear_lightmaps([room, box, card])
     assert sorted(cleared) == ["Box/1", "Card", "Room"]
     assert [l.name for l in me.uv_layers] == ["UVMap", "Detail"] and me.uv_layers.active.name == "UVMap"
+    assert len(room.data.uv_layers) == 0 and len(card.data.uv_layers) == 0
     assert not [im for im in bpy.data.images if im.get(lmb.IMAGE_TAG)]
 
 
@@ -167,7 +175,7 @@ def rc_lightmap():
 def test_preview_is_reversible_and_leaves_user_materials_alone(scene, tmp_path):
     sc, room, box = scene
     ext, result, targets = solve(sc)
-    records, _ = lmb.bake_objects(result, targets, str(tmp_path), texel_density=12)
+    records, _ = lmb.bake_objects(result, targets, str(tmp_path), texel_density=12, back_texels=True)
     img = {r["object"]: bpy.data.images[r["image"]] for r in records}
     red = bpy.data.materials["Red"]
     sig = tree_signature(red)
@@ -215,7 +223,12 @@ def test_per_object_density_and_rgbm(scene, tmp_path):
     recs, _ = lmb.bake_objects(result, targets, str(tmp_path), texel_density=lambda ob: 40.0 if ob.name == "Box/1" else 4.0,
                                rgbm_range=8.0)
     by = {r["object"]: r for r in recs}
-    assert by["Box/1"]["texel_density"] == 40.0 and by["Room"]["texel_density"] == 4.0
+    # one shared image: the box's charts at 10 x the room's density (the whole may drop by up to
+    # POWER_SLACK to save a doubling of the image)
+    slack = lmb._core("unwrap").POWER_SLACK
+    assert 40.0 * (1 - slack) <= by["Box/1"]["texel_density"] <= 40.0
+    assert by["Box/1"]["texel_density"] / by["Room"]["texel_density"] == pytest.approx(10.0)
+    assert by["Box/1"]["page"] == by["Room"]["page"]
     raw, _ = rc_imageio().read_image(by["Box/1"]["rgbm"])
     exr, _ = rc_imageio().read_image(by["Box/1"]["path"])
     back = rc_imageio().rgbm_decode(np.round(raw * 255.0), 8.0)
@@ -259,7 +272,7 @@ def test_gltf_export_carries_the_lightmap_on_its_uv_set(scene, tmp_path):
     mat = g["materials"][prim["material"]]
     tex = mat["emissiveTexture"]
     image = g["images"][g["textures"][tex["index"]]["source"]]
-    assert "Box" in image["uri"] and "radiosity" in image["uri"]
+    assert "lightmap" in image["uri"]
     uv = accessor(prim["attributes"][f"TEXCOORD_{tex.get('texCoord', 0)}"])
     ours = lmb.read_uv(box.data, lmb.UV_NAME)
     ours = np.c_[ours[:, 0], 1 - ours[:, 1]]        # glTF's v runs down
@@ -311,3 +324,49 @@ def test_iter_bake_objects_stopped_early_writes_nothing_half(scene, tmp_path):
             break
     assert p.records == [] and not os.path.exists(tmp_path / "x") and os.listdir(tmp_path) == []
     assert all(lmb.UV_NAME not in ob.data.uv_layers for _, ob in targets)
+
+
+def test_lightmap_uv_is_the_second_map_and_back_texels_are_opt_in(build, tmp_path):
+    """RadiosityUV is UV map 1 on a mesh with one map of its own and on one without (after a copy),
+    stays there when the user adds a map later, and Clear leaves exactly the user's maps. A two-sided
+    rug's underside gets no texels unless asked for (per object)."""
+    white = build.material("White", base=(0.7, 0.7, 0.7))
+    room = build.box_room("Room", size=(3.0, 3.0, 2.5), material=white)
+    rug = build.mesh("Rug", [(1, 1, 0.02), (2, 1, 0.02), (2, 2, 0.02), (1, 2, 0.02)], [(0, 1, 2, 3)], [white])
+    box = build.cube("Box", centre=(0.6, 0.6, 0.3), half=0.3, material=white)
+    own = box.data.uv_layers.new(name="UVMap")
+    own.uv.foreach_set("vector", np.linspace(0, 1, len(box.data.loops) * 2).astype(np.float32))
+    build.light("Lamp", "POINT", location=(1.5, 1.5, 2.0), energy=300.0)
+    ext, result, targets = solve(bpy.context.scene)
+    chunks = {c.object_name: c for c, _ in targets}
+    assert chunks["Rug"].two_sided
+
+    recs, _ = lmb.bake_objects(result, targets, str(tmp_path / "a"), texel_density=20)
+    by = {r["object"]: r for r in recs}
+    assert [l.name for l in box.data.uv_layers] == ["UVMap", lmb.UV_NAME]
+    for ob in (room, rug):
+        assert [l.name for l in ob.data.uv_layers] == [lmb.UV_BASE_NAME, lmb.UV_NAME]
+    front_only = by["Rug"]["texels"]
+    assert front_only == pytest.approx(20 * 20, rel=0.35)            # 1 m2 at 20 texels per unit, one side
+
+    recs, _ = lmb.bake_objects(result, targets, str(tmp_path / "b"), texel_density=20, skip_dark_backs=False,
+                               back_texels=lambda ob: ob.name == "Rug")
+    by = {r["object"]: r for r in recs}
+    assert [l.name for l in rug.data.uv_layers] == [lmb.UV_BASE_NAME, lmb.UV_NAME, lmb.UV_BACK_NAME]
+    assert [l.name for l in room.data.uv_layers] == [lmb.UV_BASE_NAME, lmb.UV_NAME]    # not asked: front only
+    assert by["Rug"]["texels"] == pytest.approx(2 * front_only, rel=0.1)
+
+    # the user adds a map to the room after the bake: ours move behind it, the copy goes
+    later = room.data.uv_layers.new(name="Later")
+    mine = np.random.default_rng(3).random(len(room.data.loops) * 2).astype(np.float32)
+    later.uv.foreach_set("vector", mine)
+    room.data.uv_layers.active = later
+    lmb.bake_objects(result, targets, str(tmp_path / "b"), texel_density=20)
+    assert [l.name for l in room.data.uv_layers] == ["Later", lmb.UV_NAME]
+    assert [l.name for l in rug.data.uv_layers] == [lmb.UV_BASE_NAME, lmb.UV_NAME]      # back map gone with the option
+    assert room.data.uv_layers.active.name == "Later"
+    assert np.array_equal(lmb.read_uv(room.data, "Later").reshape(-1), mine)
+
+    lmb.clear_lightmaps([room, rug, box])
+    assert [l.name for l in room.data.uv_layers] == ["Later"] and np.array_equal(lmb.read_uv(room.data, "Later").reshape(-1), mine)
+    assert [l.name for l in box.data.uv_layers] == ["UVMap"] and len(rug.data.uv_layers) == 0

@@ -58,14 +58,15 @@ def exr_files(folder):
     return sorted(p.name for p in Path(folder).glob("*.exr"))
 
 
-def check_lightmaps(report, objects, folder):
+def check_lightmaps(report, objects, folder, pages=("Scene_lightmap_0",)):
+    """The objects share the pages (by default one: the scene's first) in `folder`."""
     recs = {r["object"]: r for r in report.stats["lightmaps"]}
     assert sorted(recs) == sorted(ob.name for ob in objects), report.lines
-    assert exr_files(folder) == sorted(f"{ob.name}_radiosity.exr" for ob in objects)
+    assert exr_files(folder) == sorted(f"{p}.exr" for p in pages)
     for ob in objects:
         assert lmb.UV_NAME in ob.data.uv_layers
         rec = recs[ob.name]
-        assert Path(rec["path"]) == Path(folder) / f"{ob.name}_radiosity.exr"
+        assert Path(rec["path"]) == Path(folder) / f"{rec['page']}.exr" and rec["page"] in pages
         px = read_exr(rec["path"])
         assert px.shape[:2] == (rec["size"][1], rec["size"][0]) and px.shape[2] >= 3
         assert np.isfinite(px).all() and (px >= 0).all()
@@ -87,12 +88,12 @@ def test_both_target_writes_attributes_and_lightmaps(build, tmp_path):
     for ob in (room, box):
         assert "Radiosity" in ob.data.color_attributes       # BOTH still writes the colour attribute
         image = bpy.data.images[recs[ob.name]["image"]]
-        assert image.get(lmb.IMAGE_TAG) == ob.name
-        assert image.filepath == f"//lightmaps/{ob.name}_radiosity.exr"   # relative to the .blend
+        assert image.get(lmb.IMAGE_TAG) == "Scene_lightmap_0"
+        assert image.filepath == "//lightmaps/Scene_lightmap_0.exr"   # relative to the .blend
     assert recs["Box"]["texel_density"] == pytest.approx(12.0, rel=0.2)
     assert recs["Room"]["texel_density"] == pytest.approx(6.0, rel=0.2)
-    assert any("Wrote 2 lightmaps" in line for line in report.lines)
-    assert [l.name for l in box.data.uv_layers] == ["UVMap", lmb.UV_NAME]
+    assert any("Wrote 1 lightmap image" in line and "for 2 objects" in line for line in report.lines), report.lines
+    assert [l.name for l in box.data.uv_layers] == ["UVMap", lmb.UV_NAME]      # the second map: glTF's TEXCOORD_1
     assert box.data.uv_layers.active.name == "UVMap"
     user_uv = lmb.read_uv(box.data, "UVMap").copy()
 
@@ -108,7 +109,7 @@ def test_both_target_writes_attributes_and_lightmaps(build, tmp_path):
     assert np.median(second[..., :3][lit] / first[..., :3][lit]) == pytest.approx(2.0, rel=0.1)
     assert len(bpy.data.images) == n_images
     assert (folder / "notes.txt").read_text() == "the user's"
-    assert sorted(p.name for p in folder.iterdir()) == ["Box_radiosity.exr", "Room_radiosity.exr", "notes.txt"]
+    assert sorted(p.name for p in folder.iterdir()) == ["Scene_lightmap_0.exr", "notes.txt"]
 
     # Clear: the attributes, RadiosityUV and the add-on's images go; the user's map and image stay
     lines = bake.clear(bpy.context.scene)
@@ -173,7 +174,7 @@ def test_cli_lightmap_target(build, tmp_path):
     stderr = proc.stderr.decode("utf-8", "replace")
     assert proc.returncode == 0, stderr[-3000:]
     assert "Traceback" not in stderr
-    assert exr_files(out) == ["Box_radiosity.exr", "Room_radiosity.exr"]
+    assert exr_files(out) == ["Scene_lightmap_0.exr"]
     for name in exr_files(out):
         px = read_exr(out / name)
         assert np.isfinite(px).all() and (px >= 0).all() and px.max() > 0
@@ -184,9 +185,9 @@ def test_cli_lightmap_target(build, tmp_path):
         for name in ("Room", "Box"):
             me = bpy.data.objects[name].data
             assert lmb.UV_NAME in me.uv_layers and "Radiosity" not in me.color_attributes
-            image = next(im for im in bpy.data.images if im.get(lmb.IMAGE_TAG) == name)
+            image = lmb.lightmap_image(name)
             assert image.filepath.startswith("//"), image.filepath     # the folder moves with the file
-            assert os.path.samefile(bpy.path.abspath(image.filepath), out / f"{name}_radiosity.exr")
+            assert os.path.samefile(bpy.path.abspath(image.filepath), out / "Scene_lightmap_0.exr")
     finally:
         bpy.ops.wm.read_factory_settings(use_empty=True)
 

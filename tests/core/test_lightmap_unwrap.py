@@ -175,3 +175,85 @@ def test_bad_input_is_refused():
         unwrap(v, f, None, texel_density=0)
     with pytest.raises(RadiosityError):
         unwrap(v, [[0, 1]], None, texel_density=16)
+
+
+def _quad_parts(n, seed=1, scale=None):
+    """n separate rectangles (objects), 0.2-1.5 units a side, one polygon each."""
+    from radiosity_core.unwrap import Part
+    rng = np.random.default_rng(seed)
+    parts = []
+    for k in range(n):
+        sx, sy = rng.uniform(0.2, 1.5, 2)
+        v = np.array([[0, 0, k], [sx, 0, k], [sx, sy, k], [0, sy, k]], float)
+        parts.append(Part(v, [np.arange(4)], np.array([0]), np.array([[0, 1, 2], [0, 2, 3]]), np.array([0, 0]),
+                          scale=1.0 if scale is None else scale(k)))
+    return parts
+
+
+def _measured_density(uw, part):
+    a = uw.uv[uw.triangles] * np.array(uw.size, float)
+    uv_area = 0.5 * np.abs(np.cross(a[:, 1] - a[:, 0], a[:, 2] - a[:, 0])).sum()
+    w = np.asarray(part.vertices)[uw.corner_vertex][uw.triangles]
+    area = 0.5 * np.linalg.norm(np.cross(w[:, 1] - w[:, 0], w[:, 2] - w[:, 0]), axis=1).sum()
+    return np.sqrt(uv_area / area)
+
+
+def _overlaps(uws):
+    """Texels covered by charts of two different parts of one image."""
+    from radiosity_core.unwrap import concatenate
+    whole, _ = concatenate(uws)
+    texel, tri, _ = rasterize(whole)
+    part = np.repeat(np.arange(len(uws)), [len(u.triangles) for u in uws])[tri]
+    pairs = np.unique(np.stack([texel, part], 1), axis=0)
+    return len(pairs) - len(np.unique(pairs[:, 0]))
+
+
+def test_parts_share_one_power_of_two_atlas_at_their_densities():
+    from radiosity_core.unwrap import iter_pack, run
+    parts = _quad_parts(12, scale=lambda k: 2.0 if k == 0 else 1.0)   # part 0 asks for twice the density
+    (group, uws), = run(iter_pack(parts, texel_density=40, padding=2, max_size=1024))
+    assert group == list(range(12))
+    W, H = uws[0].size
+    assert all(u.size == (W, H) for u in uws)
+    assert W & (W - 1) == 0 and H & (H - 1) == 0 and W % 4 == 0 and H % 4 == 0
+    for k, (u, p) in enumerate(zip(uws, parts)):
+        want = u.texel_density
+        assert want == pytest.approx(40.0 * p.scale, rel=0.15)       # at most POWER_SLACK below
+        assert _measured_density(u, p) == pytest.approx(want, rel=0.08)
+        assert np.all((u.uv >= 0) & (u.uv <= 1))
+    assert _overlaps(uws) == 0
+
+
+def test_parts_too_large_for_one_image_get_pages_of_their_own():
+    from radiosity_core.unwrap import iter_pack, run
+    parts = _quad_parts(12)
+    pages = run(iter_pack(parts, texel_density=40, padding=2, max_size=64))
+    assert len(pages) > 2
+    assert sorted(i for g, _ in pages for i in g) == list(range(12))        # every part in exactly one page
+    for group, uws in pages:
+        assert max(uws[0].size) <= 64 and _overlaps(uws) == 0
+        for i, u in zip(group, uws):
+            assert u.texel_density == pytest.approx(40.0, rel=0.15)          # split, not shrunk
+            assert not u.warnings
+
+
+def test_one_image_per_part_when_not_shared():
+    from radiosity_core.unwrap import iter_pack, run
+    pages = run(iter_pack(_quad_parts(3), texel_density=20, padding=2, max_size=1024, shared=False))
+    assert [g for g, _ in pages] == [[0], [1], [2]]
+    for _, (u,) in pages:
+        assert all(n & (n - 1) == 0 for n in u.size)
+
+
+def test_power_of_two_keeps_the_texels_where_xatlas_put_them():
+    v, f = strip()
+    plain = unwrap(v, f, None, texel_density=13, padding=2)
+    p2 = unwrap(v, f, None, texel_density=13, padding=2, power_of_two=True)
+    assert all(n & (n - 1) == 0 for n in p2.size) and not all(n & (n - 1) == 0 for n in plain.size)
+    assert p2.texel_density == plain.texel_density      # the same pixels in a larger image
+    assert np.allclose(p2.uv * p2.size, plain.uv * plain.size)
+    # just over a power of two: a slightly lower density gives the smaller image
+    over = unwrap(v, f, None, texel_density=17, padding=2)
+    assert max(over.size) == 35
+    fit = unwrap(v, f, None, texel_density=17, padding=2, power_of_two=True)
+    assert max(fit.size) == 32 and 17 * 0.85 <= fit.texel_density < 17 and not fit.warnings
