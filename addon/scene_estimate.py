@@ -97,17 +97,21 @@ def estimate_scene(scene):
     settings = bake.settings_for(props, props.quality)
     depsgraph, view_layer = bake._depsgraph(scene)
     ex = extract.extract(scene, depsgraph, view_layer=view_layer)
-    lightmaps = None
-    if props.target in ("LIGHTMAP", "BOTH"):
-        targets = [(c, bpy_object(c.object_name)) for c in ex.chunks if c.writable and len(c.faces)]
-        targets = [(c, ob) for c, ob in targets if ob is not None]
+    try:
+        lightmaps = None
+        if props.target in ("LIGHTMAP", "BOTH"):
+            targets = [(c, bpy_object(c.object_name)) for c in ex.chunks if c.writable and len(c.faces)]
+            targets = [(c, ob) for c, ob in targets if ob is not None]
 
-        def density_of(ob):
-            own = float(getattr(ob.radiosity, "texel_density", 0.0) or 0.0)
-            return own if own > 0 else props.texel_density
-        lightmaps = (targets, density_of, props.lightmap_max_size)
-    from . import preflight, rc
-    result = _estimate(ex, settings, lightmaps, rc.estimate, preflight)
+            def density_of(ob):
+                own = float(getattr(ob.radiosity, "texel_density", 0.0) or 0.0)
+                return own if own > 0 else props.texel_density
+            lightmaps = (targets, density_of, props.lightmap_max_size)
+        from . import preflight, rc
+        result = _estimate(ex, settings, lightmaps, rc.estimate, preflight)
+    finally:
+        # the extraction made meshes for the baked copies a bake would create; the estimate makes none
+        extract.discard_copy_meshes(ex.chunks)
     _cache.clear()
     _cache[signature(scene)] = result
     return result
