@@ -651,33 +651,33 @@ def _finish(scene, view_layer, core, materials, chunks, lights, stand_in_lights,
     one = [c.name for c in chunks if not c.two_sided and c.writable]
     two = [c.name for c in chunks if c.two_sided and c.writable]
     lines.append(f"Sides: one-sided (closed solids, outside only): {_names(one)}; two-sided: {_names(two)}")
+    # Notes say how the bake reads the scene, as it always does; warnings (warn) are only for what
+    # the user may want to change: the status bar counts those.
     if enclosing:
-        warn(f"Closed solids with a light or a surface inside are baked on both sides: {_names(enclosing)}")
+        lines.append(f"Closed solids with a light or a surface inside are baked on both sides: {_names(enclosing)}")
     lines += _visibility_lines(scene, view_layer, chunks, read, revealed)
     if textured:
         used = sorted({materials.texture_names[int(m)][0] for c in textured for m in c.albedo.exprs})
         images = sorted({im for c in textured for m in c.albedo.exprs for im in materials.texture_names[int(m)][1]})
-        lines.append(f"Image textures sampled per face (each face gets the average of the texels under it): "
+        lines.append(f"Image textures sampled per face (each face gets the average of the texels under it; "
+                     "the colour attribute shows the texture at each corner): "
                      f"{_names(sorted({c.name for c in textured}))} (materials {_names(used)}; images {_names(images)})")
     if materials.principled:
-        note = "Radiosity is diffuse only: metallic and specular are ignored"
-        if materials.ignored_lobes:
-            note += f" (metallic is set in {_names(sorted(materials.ignored_lobes))})"
-        warn(note)
+        lines.append("Radiosity is diffuse only: metallic and specular are ignored")
+    if materials.ignored_lobes:    # these bake differently from how they render
+        warn(f"Metallic is set in {_names(sorted(materials.ignored_lobes))}: radiosity is diffuse only, so "
+             "they reflect their base colour diffusely")
     if materials.see_through:
         glass = sorted({c.source for c in chunks if c.see_through and not c.writable and not c.instancer})
-        warn(f"Glass and cut-outs let light through, tinted (transmission x base colour, and 1 - alpha): "
-             f"{_names(sorted({n for n, _ in materials.see_through.values()}))}"
-             + (f"; {_names(glass)} get no result of their own (Object > Radiosity > Bake Glass)" if glass else ""))
-    receive_only = [c.object_name for c in chunks if c.writable and c.role == "RECEIVE_ONLY"]
-    if receive_only:
-        warn(f"Receive-only is baked as normal (the solver cannot stop them lighting others): {_names(receive_only)}")
+        lines.append(f"Glass and cut-outs let light through, tinted (transmission x base colour, and 1 - alpha): "
+                     f"{_names(sorted({n for n, _ in materials.see_through.values()}))}"
+                     + (f"; {_names(glass)} get no result of their own (Object > Radiosity > Bake Glass)" if glass else ""))
     two_sided_emitters = [c.name for c in chunks if c.two_sided and len(c.tris)
                           and face_emission[c.faces.start:c.faces.stop].max(initial=0.0) > 0]
     if two_sided_emitters:
-        warn(f"Emissive open surfaces emit from both sides, as in Cycles: {_names(two_sided_emitters)}")
+        lines.append(f"Emissive open surfaces emit from both sides, as in Cycles: {_names(two_sided_emitters)}")
     if any(c.is_light for c in chunks):
-        warn("Area lights emit from their front and let other light through, as in Cycles")
+        lines.append("Area lights emit from their front and let other light through, as in Cycles")
     counts = dict(surfaces=len(chunks), triangles=n_faces, lights=len(lights), instances=read["instances"],
                   writable=len(writable), one_sided=len(one), two_sided=len(two),
                   baked_copies=sum(1 for c in chunks if c.copy))
