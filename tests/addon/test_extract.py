@@ -122,8 +122,9 @@ def test_materials_per_face(build):
     assert np.allclose(per_poly[2][0], extract.MAX_REFLECTANCE)
     assert np.allclose(per_poly[3][0], 0) and np.allclose(per_poly[3][1], (0.0, 3.0, 0.0))
     assert any("'TooWhite'" in w and "clamped" in w for w in ex.warnings)
-    notes = [w for w in ex.warnings if "metallic and specular are ignored" in w]
-    assert len(notes) == 1 and "'Red'" in notes[0]
+    assert "Radiosity is diffuse only: metallic and specular are ignored" in ex.lines   # a note, always
+    metallic = [w for w in ex.warnings if w.startswith("Metallic is set in")]         # a warning: it renders so
+    assert len(metallic) == 1 and "'Red'" in metallic[0]
 
 
 def test_image_texture_is_averaged(build):
