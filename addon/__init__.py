@@ -11,9 +11,12 @@ if os.path.isdir(os.path.join(os.path.dirname(__file__), "radiosity_core")):
 else:
     import radiosity_core as rc  # development tree / pip-installed core
 
-from . import properties, operators, panels  # noqa: E402  (rc must exist before these import it)
+from . import properties, operators, panels, export  # noqa: E402  (rc must exist before these import it)
+# Blender's glTF exporter calls these of every enabled add-on: lightmap previews are not exported
+from .export import gltf_pre_export as glTF2_pre_export_callback  # noqa: E402,F401
+from .export import gltf_post_export as glTF2_post_export_callback  # noqa: E402,F401
 
-_modules = (properties, operators, panels)
+_modules = (properties, operators, panels, export)
 
 
 def register():

@@ -173,12 +173,26 @@ def _per_triangle(uw, faces, side, tri_faces, tri_sides):
     return tf, ts
 
 
+def _next_size(size, took, floor=1):
+    """The next chunk's size, aiming at half of STEP_SECONDS (growing or shrinking at most 4x)."""
+    return max(int(np.clip(size * 0.5 * STEP_SECONDS / max(took, 1e-4), size / 4, size * 4)), floor)
+
+
 class _Evaluator:
     def __init__(self, result, uw, vertices, tri_face, tri_side, quantity):
         self.result, self.quantity = result, quantity
         self.world = np.asarray(vertices, np.float64)[uw.corner_vertex][uw.triangles]   # (T,3,3)
         self.tri_face, self.tri_side = tri_face, tri_side
         self.points = 0
+        self._since = time.perf_counter()
+
+    def due(self):
+        """True once STEP_SECONDS have passed since the last True (time for the caller to yield)."""
+        now = time.perf_counter()
+        if now - self._since >= STEP_SECONDS:
+            self._since = now
+            return True
+        return False
 
     def chunks(self, tri, bary, progress=(0.0, 1.0)):
         """Generator: evaluate in chunks sized to take about STEP_SECONDS each, yielding the
@@ -186,15 +200,12 @@ class _Evaluator:
         lo, hi = progress
         n = len(tri)
         vals, vis = np.zeros((n, 3)), np.zeros(n, bool)
-        s, size = 0, 2048
+        s, size = 0, 256
         while s < n:
             e = min(n, s + size)
             t = time.perf_counter()
             vals[s:e], vis[s:e] = self(tri[s:e], bary[s:e])
-            took = time.perf_counter() - t
-            # the next chunk aims at STEP_SECONDS, growing or shrinking at most 4x at a time
-            size = int(np.clip(size * STEP_SECONDS / max(took, 1e-4), size / 4, size * 4))
-            size = max(size, 64)
+            size = _next_size(size, time.perf_counter() - t, floor=64)
             s = e
             yield lo + (hi - lo) * s / n
         return vals, vis
@@ -280,7 +291,10 @@ def iter_bake(result, uw, vertices, faces=None, side=+1, quantity="radiance", sa
     owner[texel] = tri
     P = _tri_pixels(uw)
 
-    # pass 1: texel centres
+    # pass 1: texel centres (one point first: the solution builds its interpolation on first use)
+    if len(tri):
+        ev(tri[:1], bary[:1])
+        yield 0.05
     v, ok = yield from ev.chunks(tri, bary, (0.05, 0.5))
     img[texel] = v
     vis[texel] = ok
@@ -309,21 +323,29 @@ def iter_bake(result, uw, vertices, faces=None, side=+1, quantity="radiance", sa
             keep = ~((ox == 0) & (oy == 0))   # the centre is already evaluated
             ox, oy = ox[keep], oy[keep]
         if redo.size:
-            t_r = np.repeat(texel[redo], len(ox))
-            tr = np.repeat(tri[redo], len(ox))
-            c = np.stack([t_r % W + 0.5 + np.tile(ox, redo.size), t_r // W + 0.5 + np.tile(oy, redo.size)], axis=1)
-            b = _bary(c, P[tr, 0], P[tr, 1], P[tr, 2])
-            inside = np.all(b >= -1e-9, axis=1)
-            sv, sok = yield from ev.chunks(tr[inside], b[inside], (0.5, 0.8))
-            t_in = t_r[inside]
-            w = sok.astype(np.float64)
+            # slices of texels: their sample points are made, evaluated and summed one slice at a time
             num = np.zeros((H * W, 3))
             cnt = np.zeros(H * W)
             tot = np.zeros(H * W)
-            for ch in range(3):
-                num[:, ch] = np.bincount(t_in, weights=sv[:, ch] * w, minlength=H * W)
-            cnt[:] = np.bincount(t_in, weights=w, minlength=H * W)
-            tot[:] = np.bincount(t_in, minlength=H * W)
+            per, s0 = max(1, 256 // len(ox)), 0
+            while s0 < redo.size:
+                part = redo[s0:s0 + per]
+                t_slice = time.perf_counter()
+                t_r = np.repeat(texel[part], len(ox))
+                tr = np.repeat(tri[part], len(ox))
+                c = np.stack([t_r % W + 0.5 + np.tile(ox, part.size), t_r // W + 0.5 + np.tile(oy, part.size)], axis=1)
+                b = _bary(c, P[tr, 0], P[tr, 1], P[tr, 2])
+                inside = np.all(b >= -1e-9, axis=1)
+                sv, sok = ev(tr[inside], b[inside])
+                t_in = t_r[inside]
+                w = sok.astype(np.float64)
+                np.add.at(num, t_in, sv * w[:, None])
+                np.add.at(cnt, t_in, w)
+                np.add.at(tot, t_in, 1.0)
+                s0 += part.size
+                per = _next_size(per, time.perf_counter() - t_slice)
+                if ev.due():
+                    yield 0.5 + 0.3 * s0 / redo.size
             R = texel[redo]
             centre_ok = vis[R]
             num[R] += img[R] * centre_ok[:, None]
@@ -369,7 +391,8 @@ def iter_bake(result, uw, vertices, faces=None, side=+1, quantity="radiance", sa
     chart = chart.reshape(H, W)
     if dilate:
         fixed = filled | buried.reshape(H, W)     # buried texels stay dark (they are under something)
-        _dilate_charts(img, fixed, chart, passes=max(uw.padding, 1) + 1)
+        for _ in _iter_dilate(img, fixed, chart, passes=max(uw.padding, 1) + 1):
+            yield 0.91
         yield 0.93
     seams = find_seams(uw, vertices, tri_side, seam_angle, skip=tri_face < 0)
     yield 0.95
@@ -377,7 +400,7 @@ def iter_bake(result, uw, vertices, faces=None, side=+1, quantity="radiance", sa
     if stitch and seams is not None and len(seams.xa):
         seam_before = float(seam_jumps([img], seams).max())
         _stitch_images([img], seams, weight=stitch_weight, blocked=[buried.reshape(H, W)])
-        yield 0.97
+        yield 0.96
     if dilate:
         # redo the outer padding from the stitched texels, then fill the space between charts
         keep = filled | buried.reshape(H, W)
@@ -385,7 +408,9 @@ def iter_bake(result, uw, vertices, faces=None, side=+1, quantity="radiance", sa
         keep |= inner & (chart >= 0)
         fixed = keep.copy()
         img[~fixed] = 0.0
-        _dilate_charts(img, fixed, chart, passes=max(uw.padding, 1) + 1)
+        for _ in _iter_dilate(img, fixed, chart, passes=max(uw.padding, 1) + 1):
+            yield 0.97
+        yield 0.98
         _pull_push(img, fixed)
         filled_all = np.ones((H, W), bool)
     else:
@@ -407,11 +432,17 @@ def iter_bake(result, uw, vertices, faces=None, side=+1, quantity="radiance", sa
 # -- dilation -------------------------------------------------------------------------------------
 def _dilate_charts(img, filled, chart, passes):
     """Fill unfilled texels from filled 8-neighbours of one chart (the first found), `passes` rings."""
+    run(_iter_dilate(img, filled, chart, passes))
+
+
+def _iter_dilate(img, filled, chart, passes):
+    """_dilate_charts as a generator: yields after each ring."""
     H, W = filled.shape
     for _ in range(passes):
         todo = ~filled
         if not todo.any():
             break
+        yield None
         pick = np.full((H, W), -1, np.int64)
         for dx, dy in _NEIGHBOURS:
             f = _shift(filled, dx, dy, False)

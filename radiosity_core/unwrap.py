@@ -451,17 +451,20 @@ def iter_unwrap_parts(parts, texel_density=32.0, padding=4, max_size=4096, power
 
 
 def plan_pages(texels, capacity):
-    """Groups of part indices for images of `capacity` texels each: the largest parts first, each
-    into the least filled group, as few groups as the total needs (a part larger than one image
-    gets a group of its own)."""
+    """Groups of part indices for images of `capacity` texels each (first fit, largest parts
+    first): each part goes into the first group it fits in, a new group only when none has room
+    (a part larger than one image gets a group of its own)."""
     texels = np.asarray(texels, np.float64)
-    n = max(1, int(np.ceil(texels.sum() / max(capacity, 1.0))))
-    groups, load = [[] for _ in range(n)], np.zeros(n)
+    groups, load = [], []
     for i in np.argsort(-texels, kind="stable"):
-        g = int(np.argmin(load))
+        g = next((k for k, used in enumerate(load) if used + texels[i] <= capacity), None)
+        if g is None:
+            groups.append([])
+            load.append(0.0)
+            g = len(groups) - 1
         groups[g].append(int(i))
         load[g] += texels[i]
-    return [sorted(g) for g in groups if g]
+    return [sorted(g) for g in groups]
 
 
 PAGE_FILL = 0.5   # share of an image the charts of a shared atlas fill, padding and gaps left over

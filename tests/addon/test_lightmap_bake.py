@@ -247,42 +247,6 @@ def test_preview_on_an_object_without_materials(build, tmp_path):
     assert len(ob.material_slots) == 0 and len(ob.data.materials) == 0
 
 
-def test_gltf_export_carries_the_lightmap_on_its_uv_set(scene, tmp_path):
-    """With the preview on, Blender's glTF exporter writes the lightmap as the emissive texture, on
-    the texture coordinate set that holds RadiosityUV (next to the user's own UV maps)."""
-    import addon_utils
-    import json
-    sc, room, box = scene
-    ext, result, targets = solve(sc)
-    lmb.bake_objects(result, targets, str(tmp_path / "maps"), texel_density=12, preview=True)
-    addon_utils.enable("io_scene_gltf2")
-    path = str(tmp_path / "scene.gltf")
-    bpy.ops.export_scene.gltf(filepath=path, export_format="GLTF_SEPARATE")
-    g = json.load(open(path))
-    buf = open(tmp_path / g["buffers"][0]["uri"], "rb").read()
-
-    def accessor(i):
-        a = g["accessors"][i]
-        bv = g["bufferViews"][a["bufferView"]]
-        off = bv.get("byteOffset", 0) + a.get("byteOffset", 0)
-        return np.frombuffer(buf, np.float32, a["count"] * 2, off).reshape(-1, 2)
-
-    mesh = next(m for m in g["meshes"] if m["name"] == box.data.name)
-    prim = mesh["primitives"][0]
-    mat = g["materials"][prim["material"]]
-    tex = mat["emissiveTexture"]
-    image = g["images"][g["textures"][tex["index"]]["source"]]
-    assert "lightmap" in image["uri"]
-    uv = accessor(prim["attributes"][f"TEXCOORD_{tex.get('texCoord', 0)}"])
-    ours = lmb.read_uv(box.data, lmb.UV_NAME)
-    ours = np.c_[ours[:, 0], 1 - ours[:, 1]]        # glTF's v runs down
-    # the exporter splits corners into vertices: every exported uv is one of RadiosityUV's
-    d = np.abs(uv[:, None, :] - ours[None, :, :]).max(axis=2).min(axis=1)
-    assert d.max() < 1e-5
-    other = [k for k in prim["attributes"] if k.startswith("TEXCOORD") and k != f"TEXCOORD_{tex.get('texCoord', 0)}"]
-    assert len(other) == 2      # the user's UVMap and Detail are exported too
-
-
 def test_iter_bake_objects_steps_are_short_and_give_bake_objects_results(scene, tmp_path):
     """The generator behind bake_objects yields between short steps (measured as the main thread's
     CPU time, which other processes on the machine do not inflate; xatlas works in its child
@@ -299,7 +263,7 @@ def test_iter_bake_objects_steps_are_short_and_give_bake_objects_results(scene, 
         fractions.append(p.fraction)
         t = time.thread_time()
     assert len(phases) > 10
-    assert max(gaps) < 0.5, sorted(gaps)[-5:]
+    assert max(gaps) < 0.3, sorted(gaps)[-5:]
     assert all(b >= a - 1e-12 for a, b in zip(fractions, fractions[1:])) and fractions[-1] == 1.0
     for kind in ("unwrapping", "texels", "writing"):
         assert any(ph.startswith(kind) for ph in phases), (kind, sorted(set(phases)))
