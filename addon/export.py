@@ -322,9 +322,15 @@ class RADIOSITY_OT_export_gltf(bpy.types.Operator):
         return {"FINISHED"}
 
 
+def _menu(self, context):
+    self.layout.operator(RADIOSITY_OT_export_gltf.bl_idname, text="glTF with Radiosity Lightmaps (.gltf/.glb)")
+
+
 def register():
     bpy.utils.register_class(RADIOSITY_OT_export_gltf)
+    bpy.types.TOPBAR_MT_file_export.append(_menu)
 
 
 def unregister():
+    bpy.types.TOPBAR_MT_file_export.remove(_menu)
     bpy.utils.unregister_class(RADIOSITY_OT_export_gltf)

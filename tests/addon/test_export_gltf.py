@@ -199,3 +199,18 @@ def test_export_errors_are_clear(baked, tmp_path):
     with pytest.raises(rc.RadiosityError, match="'Box'.*missing"):
         export.export_gltf(bpy.context.scene, str(tmp_path / "x.gltf"))
     assert not (tmp_path / "x.gltf").exists()
+
+
+def test_export_operator(baked, tmp_path):
+    """File > Export > glTF with Radiosity Lightmaps: the operator writes the file and its images."""
+    path = tmp_path / "op.glb"
+    assert bpy.ops.radiosity.export_gltf(filepath=str(path), encoding="rgbm", rgbm_range=16.0) == {"FINISHED"}
+    data = open(path, "rb").read()
+    n = struct.unpack_from("<I", data, 12)[0]
+    g = json.loads(data[20:20 + n])
+    notes = [m["extras"]["radiosity_lightmap"] for m in g["materials"] if "radiosity_lightmap" in m.get("extras", {})]
+    assert notes and all(x["range"] == 16.0 and "texture" in x for x in notes)
+    # the PNGs are inside the .glb (buffer views), not beside it
+    assert all("bufferView" in g["images"][g["textures"][x["texture"]]["source"]] for x in notes)
+    with pytest.raises(RuntimeError, match=r"glTF export failed: .*bad\.txt: a glTF file ends in \.gltf or \.glb"):
+        bpy.ops.radiosity.export_gltf(filepath=str(tmp_path / "bad.txt"))     # reported as an error, no traceback
