@@ -220,6 +220,8 @@ def _effect_cost(effect, on, stats):
         return f"light stage {stage.get('lights', 0.0):.2f} s" if on else "no light stage for it"
     if effect == "refinement" and on:
         return f"{_count(stats.get('refined_patches'))} patches refined, {stage.get('refinement', 0.0):.2f} s"
+    if effect == "final_gather" and on:
+        return f"gathered in {stage.get('gather', 0.0):.2f} s"
     return ""
 
 

@@ -9,7 +9,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 EFFECTS = ("occlusion", "color", "interreflection", "point_lights", "sun", "sky", "two_sided", "transmission",
-           "refinement")
+           "refinement", "final_gather")
 
 
 @dataclass
@@ -81,6 +81,25 @@ def _refinement(d, settings):
     return False, "uniform meshing: no contact lines, and Settings.refine = 0"
 
 
+GATHER_SHARE = 0.02   # share of the area in patches of several faces above which the plan gathers
+
+
+def _final_gather(d, settings):
+    """A final gather of each element's indirect light (gather.py) where patches are clusters of
+    small faces: there what an element received while shooting is a count of few pixels. On faces
+    gridded into patches the shot light is as good, and the gather's own coarse hemi-cube would only
+    add its aliasing (docs/method.md)."""
+    R = settings.gather_resolution
+    if not R:
+        return False, "Settings.gather_resolution = 0: elements keep the light shot at them"
+    multi = d.p_multi if d.p_multi is not None else np.zeros(len(d.p_area), bool)
+    share = float(d.p_area[multi].sum() / max(d.p_area.sum(), 1e-300))
+    if share < GATHER_SHARE:
+        return False, "every patch is a grid on one face: the light shot at the elements needs no second gather"
+    return True, (f"{int(multi.sum()):,} of {len(d.p_area):,} patches are clusters of small faces ({share:.0%} of the "
+                  f"area): each element's indirect light is gathered again after convergence ({R} x {R} hemi-cube)")
+
+
 def analyze_model(model, settings):
     d = model.disc
     plan = Plan()
@@ -113,6 +132,9 @@ def analyze_model(model, settings):
         else "every face is one-sided: backs are black and opaque")
     put("transmission", *_transmission(model))
     put("refinement", *_refinement(d, settings))
+    put("final_gather", *_final_gather(d, settings))
+    if not plan.needs["interreflection"]:
+        plan.needs["final_gather"] = False
     return plan
 
 

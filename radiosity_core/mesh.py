@@ -283,25 +283,34 @@ class _PieceDims:
 
 
 def _within_budget(records, max_elements, warnings):
-    """Coarsen every patch by one factor if the scene would exceed max_elements elements."""
+    """Fewer elements if the scene would exceed max_elements: first fewer per patch (the patches,
+    which cost the shooting, are max_patches' to bound), then, at one per patch, larger patches."""
     dims = _PieceDims(records)
     n = dims.count()
-    if n <= max_elements:
-        return
     # a piece is at least one element whatever the size: the budget can only take what lies above that
     least = int(dims.sides.sum())
     target = max(max_elements, int(1.1 * least))
     if n <= target:
         return
-    f = float(np.sqrt(n / target))
+    m0 = dims.m
+    for m in range(int(m0.max()) - 1, 0, -1):
+        dims.m = np.minimum(m0, m)
+        if dims.count() <= target:
+            for r in records:
+                r["m"] = min(r["m"], m)
+            warnings.append(f"{n:,} elements would exceed max_elements ({max_elements:,}): at most {m} x {m} "
+                            f"elements per patch")
+            return
+    f = float(np.sqrt(dims.count() / target))
     for _ in range(8):   # the counts round up per polygon: grow until the grids fit
         if dims.count(f) <= target:
             break
         f *= 1.25
     for r in records:
+        r["m"] = 1
         r["s_patch"] *= f
-    warnings.append(f"{n:,} elements would exceed max_elements ({max_elements:,}): patches and elements "
-                    f"made {f:.2f}x larger")
+    warnings.append(f"{n:,} elements would exceed max_elements ({max_elements:,}): one element per patch, "
+                    f"patches made {f:.2f}x larger")
 
 
 def _patch_floor(records, max_patches):

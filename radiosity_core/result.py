@@ -24,14 +24,23 @@ class Result:
         with np.errstate(invalid="ignore", divide="ignore"):
             L = np.where(area[:, None] > 0, wide(solver.total) / (np.pi * np.maximum(area, 1e-300))[:, None], 0.0)
             Ld = np.where(area[:, None] > 0, wide(solver.direct) / (np.pi * np.maximum(area, 1e-300))[:, None], 0.0)
-        self.element_radiance = L
-        self._indirect = L - Ld - np.where(area[:, None] > 0, m.emit, 0.0)
+        emit = np.where(area[:, None] > 0, m.emit, 0.0)
         with np.errstate(invalid="ignore", divide="ignore"):
             # irradiance of each element (W m^-2) and its indirect part
             self.element_irradiance = np.where(area[:, None] > 0, wide(solver.received)
                                                / np.maximum(area, 1e-300)[:, None], 0.0)
             self._indirect_irradiance = np.where(area[:, None] > 0, wide(solver.received - solver.received_direct)
                                                  / np.maximum(area, 1e-300)[:, None], 0.0)
+        if solver.gathered is not None:
+            # the final gather's indirect light replaces what each element received while shooting
+            with np.errstate(invalid="ignore", divide="ignore"):
+                E_sky = np.where(area[:, None] > 0, wide(solver.sky_received) / np.maximum(area, 1e-300)[:, None], 0.0)
+            self._indirect_irradiance = np.where(area[:, None] > 0, np.pi * solver.gathered + E_sky, 0.0)
+            self.element_irradiance = self._indirect_irradiance + np.where(
+                area[:, None] > 0, wide(solver.received_direct) / np.maximum(area, 1e-300)[:, None], 0.0)
+            L = Ld + emit + m.rho * self._indirect_irradiance / np.pi
+        self.element_radiance = L
+        self._indirect = L - Ld - emit
         F = m.face_count
         front = d.e_side > 0
         # area of each input face in scene units (0 for faces skipped as degenerate)
@@ -114,17 +123,12 @@ class Result:
             raise RadiosityError(f"radiance_at: face {faces[bad][0]} does not exist")
         out = np.zeros((len(pts), 3))
         visible = np.zeros(len(pts), bool)
-        source = self._indirect_irradiance if quantity == "irradiance" else self._indirect
-        corners = self._corners.get(quantity == "irradiance")
-        if corners is None:
-            corners = self._corners[quantity == "irradiance"] = CornerValues(d, self.element_area, source)
         q = (pts - m.centre) * m.scale
         elem, weights = locate(d, q, faces, side, m.face_count)
         ok = elem >= 0
         if not ok.any():
             return out, visible
         e = elem[ok]
-        indirect = corners.interpolate(e, weights[ok])
         normal = d.e_normal[e]
         # the point itself, moved onto the element's plane and off it by the element's offset
         p = q[ok] - ((q[ok] - d.e_centroid[e]) * normal).sum(1, keepdims=True) * normal
@@ -132,6 +136,11 @@ class Result:
         # shadow rays on that wall and find itself in shadow
         p = p + 1e-4 * (d.e_centroid[e] - p)
         off = m.eps[e, None] * normal
+        source = self._indirect_irradiance if quantity == "irradiance" else self._indirect
+        corners = self._corners.get(quantity == "irradiance")
+        if corners is None:
+            corners = self._corners[quantity == "irradiance"] = CornerValues(d, self.element_area, source)
+        indirect = corners.interpolate(e, weights[ok])
         if quantity == "radiance":
             L = m.emit[e] * (self.element_area[e, None] > 0) + indirect \
                 + m.rho[e] * self._direct_at(p, normal, off, shadow_samples)

@@ -42,6 +42,9 @@ class Settings:
     sky_resolution: int = 16             # hemi-cube pixels across for each element's view of the sky
                                          # (8 left the floor under a skylight 20 % dark: too few
                                          # pixels fall in a small window)
+    gather_resolution: int = 8           # hemi-cube pixels across for the final gather of indirect light
+                                         # at each output point (gather.py); 0: interpolate it between
+                                         # elements instead
     contact_max_faces: int = 20_000      # cut faces along contact lines up to this many faces
     row_cache_mb: float = 1024.0         # memory for cached hemi-cube rows (reshooting costs no rays)
     refine: float = 0.0                  # adaptive refinement threshold on the indirect light's spread
@@ -64,6 +67,8 @@ class Settings:
             v = getattr(self, name)
             if v < 4 or v % 2:
                 raise RadiosityError(f"{name} {v} must be an even number >= 4")
+        if self.gather_resolution and (self.gather_resolution < 4 or self.gather_resolution % 2):
+            raise RadiosityError(f"gather_resolution {self.gather_resolution} must be 0 or an even number >= 4")
         if not (0 < self.patch_fraction <= 1):
             raise RadiosityError(f"patch_fraction {self.patch_fraction} must lie in (0, 1]")
         if self.elements_per_patch < 1:
@@ -93,12 +98,13 @@ PRESETS = {
     # 2.3 s; the furnished interior 2.93 -> 2.54 % for 1.2x the time)
     "draft": dict(patch_fraction=1 / 5, elements_per_patch=2, hemicube_resolution=32,
                   tolerance=2e-3, shadow_samples=4, direct_shadow_samples=16, sky_resolution=12,
-                  contact_refine=1, max_patches=2_000),
+                  contact_refine=1, max_patches=2_000, gather_resolution=6),
     "medium": dict(),
     "high": dict(patch_fraction=1 / 12, elements_per_patch=3, hemicube_resolution=96,
                  tolerance=2e-4, shadow_samples=9, direct_shadow_samples=144, coarse_below=0.02,
-                 sky_resolution=24, max_patches=20_000),
+                 sky_resolution=24, max_patches=20_000, gather_resolution=12),
     "reference": dict(patch_fraction=1 / 16, elements_per_patch=4, hemicube_resolution=128,
                       tolerance=2e-5, shadow_samples=16, direct_shadow_samples=256, coarse_below=0.0,
-                      direct_pair_budget=40_000_000, sky_resolution=32, max_patches=40_000),
+                      direct_pair_budget=40_000_000, sky_resolution=32, max_patches=40_000,
+                      gather_resolution=16),
 }

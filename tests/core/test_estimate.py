@@ -49,3 +49,17 @@ def test_element_budget_coarsens_the_mesh_and_says_so():
     assert free.stats["elements"] > 500 >= capped.stats["elements"] > 100
     assert any("max_elements" in w for w in capped.stats["warnings"])
     assert not any("max_elements" in w for w in free.stats["warnings"])
+
+
+def test_element_budget_takes_elements_per_patch_before_patches():
+    """Over max_elements, patches keep their size (max_patches bounds them and the shooting) and
+    each holds fewer elements: medium's 3 x 3 become 2 x 2, not 3 x 3 on patches 1.5x larger."""
+    from radiosity_core.scenes import cornell_box
+    s, _ = cornell_box()
+    free = rc.Solver(s, rc.Settings.preset("medium")).model.disc
+    n = len(free.e_area)
+    capped = rc.Solver(s, rc.Settings.preset("medium", max_elements=int(0.6 * n)))
+    d = capped.model.disc
+    assert len(d.p_area) == len(free.p_area)
+    assert len(d.e_area) <= 0.6 * n
+    assert any("at most 2 x 2 elements per patch" in w for w in capped.model.warnings), capped.model.warnings

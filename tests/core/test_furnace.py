@@ -29,13 +29,15 @@ def tol(rho):
 
 @pytest.mark.parametrize("force", [
     pytest.param(frozenset(), id="default"),
-    pytest.param(frozenset({"occlusion"}), id="occlusion")])
+    pytest.param(frozenset({"occlusion"}), id="occlusion"),
+    pytest.param(frozenset({"occlusion", "final_gather"}), id="gather")])
 @pytest.mark.parametrize("rho", [0.5, 0.9])
 def test_uniform_furnace(rho, force):
     le = 1.0
     s, faces = closed_room([rho] * 6, [le] * 6)
     res = rc.solve(s, rc.Settings.preset("draft", force=force))
     assert res.stats["occlusion"] == ("occlusion" in force)
+    assert res.plan.needs["final_gather"] == ("final_gather" in force)
     expect = le / (1 - rho)
     np.testing.assert_allclose(res.face_radiance, expect, rtol=tol(rho))
     # elements too, a little looser: each element's own received factor is not area-averaged
@@ -44,7 +46,8 @@ def test_uniform_furnace(rho, force):
 
 
 @pytest.mark.parametrize("force", [pytest.param(frozenset(), id="default"),
-                                   pytest.param(frozenset({"occlusion"}), id="occlusion")])
+                                   pytest.param(frozenset({"occlusion"}), id="occlusion"),
+                                   pytest.param(frozenset({"occlusion", "final_gather"}), id="gather")])
 def test_white_furnace_with_nonuniform_reflectance(force):
     rhos = [0.1, 0.3, 0.5, 0.7, 0.8, 0.9]
     s, faces = closed_room(rhos, [1 - r for r in rhos])

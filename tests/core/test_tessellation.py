@@ -96,3 +96,20 @@ def test_tessellated_scene_gives_the_same_light(solves):
     # light differs by the two meshes' discretisation (draft's own error on the Cornell box is 1.7 %)
     assert nrms < 0.03, nrms
     assert abs(v8.sum() / v1.sum() - 1) < 0.01
+
+
+def test_final_gather_takes_the_tessellated_scene_to_the_quads_light(solves):
+    """The tessellated room's patches are clusters of triangles, so the plan gathers each element's
+    indirect light again after convergence (gather.py); without it each one-element triangle keeps
+    the few hemi-cube pixels it was shot, and the floor departs further from the quads' light."""
+    (_, v1), (r8, v8) = solves[1], solves[8]
+    assert r8.plan.needs["final_gather"] and not solves[1][0].plan.needs["final_gather"]
+    s = scene(8)
+    pts = floor_points()
+    shot = rc.solve(s, rc.Settings.preset("draft", gather_resolution=0))
+    assert not shot.plan.needs["final_gather"]
+    v_shot = shot.radiance_at(pts, _faces_at(s, pts))
+
+    def nrms(v):
+        return np.sqrt(np.mean((v.sum(1) - v1.sum(1)) ** 2)) / v1.sum(1).mean()
+    assert nrms(v8) < 0.8 * nrms(v_shot), (nrms(v8), nrms(v_shot))
