@@ -110,8 +110,11 @@ def render_view(scene, view_layer, depsgraph):
         objects = list(scene.objects)
         collections = _instanced_collections(objects)
         objects += [o for c in collections for o in c.objects]
-        in_layer = set(o.name_full for o in view_layer.objects)
-        before = {n for n in in_layer if view_layer.objects[n].visible_get(view_layer=view_layer)}
+        # by name_full (a linked object's name is not unique), looked up in this map: the view
+        # layer's collection is keyed by name and does not know 'Obj [library.blend]'
+        layer_objects = {o.name_full: o for o in view_layer.objects}
+        in_layer = set(layer_objects)
+        before = {n for n in in_layer if layer_objects[n].visible_get(view_layer=view_layer)}
         for ob in objects:
             state = ob.get(HIDDEN_BY_BAKE)
             if state is not None:    # a baked copy stands in for it: bake it as the user left it
@@ -131,8 +134,8 @@ def render_view(scene, view_layer, depsgraph):
         if ch.undo:
             depsgraph.update()
             revealed = sorted(n for n in in_layer - before
-                              if view_layer.objects[n].visible_get(view_layer=view_layer)
-                              and view_layer.objects[n].get(HIDDEN_BY_BAKE) is None)
+                              if layer_objects[n].visible_get(view_layer=view_layer)
+                              and layer_objects[n].get(HIDDEN_BY_BAKE) is None)
         yield revealed
     finally:
         if ch.undo:
