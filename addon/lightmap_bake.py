@@ -674,6 +674,8 @@ def iter_bake_objects(result, targets, directory, *, texel_density=32.0, padding
                             "eval_seconds": t_eval * share[k] / share[ks].sum(),
                             "write_seconds": time.perf_counter() - t2, "seam_jump": lm.stats.get("seam_jump_after")})
             lines.extend(f"'{ob.name}': {w}" for w in uw.warnings)
+    order = {ob.name: n for n, (_, ob, *_r) in enumerate(todo)}
+    records.sort(key=lambda r: order[r["object"]])       # the targets' order (in place: Progress holds it)
     # images of pages no object points into any more (a bake that needs fewer pages than the last)
     held = {page_of(ob) for ob in bpy.data.objects if ob.type == "MESH"}
     for page in set(holders) - held:
