@@ -54,10 +54,13 @@ class BakeJob:
     current estimate, finish() to write the final (or partial, after cancel()) result and report."""
 
     def __init__(self, scene, *, quality=None, target=None, selected_only=None, settings=None,
-                 lightmap_dir=None, texel_density=None, lightmap_content=None, on_stage=None, background=False):
+                 lightmap_dir=None, texel_density=None, lightmap_content=None, lightmap_atlas=None,
+                 back_texels=None, on_stage=None, background=False):
         """on_stage(progress): the solver's setup stages (reading faces, contact lines, patches, buried
         points), before the first step; returning False cancels. background: the setup runs in a
-        thread while step() returns at once (the UI stays live; the message says the stage)."""
+        thread while step() returns at once (the UI stays live; the message says the stage).
+        lightmap_atlas ('shared' / 'object') and back_texels (True: every two-sided mesh) override the
+        scene's Atlas and the objects' Back Texels."""
         self.t0 = time.perf_counter()
         self.scene = scene
         props = getattr(scene, "radiosity", None)
@@ -80,7 +83,7 @@ class BakeJob:
         self.lightmap = None
         if target in ("LIGHTMAP", "BOTH"):
             self.lightmap = lightmap_options(props, lightmap_dir=lightmap_dir, texel_density=texel_density,
-                                             content=lightmap_content)
+                                             content=lightmap_content, atlas=lightmap_atlas, back_texels=back_texels)
 
         # Preview materials show the lightmap as emission: the solver must see the user's materials.
         from . import lightmap_bake
@@ -121,15 +124,24 @@ class BakeJob:
         UV maps. Raises BakeError; returns warnings for the report."""
         from . import lightmap_bake
         o = self.lightmap
-        densities, warnings, texels = preflight.texel_budget(self.writer.targets, self._asked_density, o["max_size"])
+        densities, warnings, texels = preflight.texel_budget(self.writer.targets, self._asked_density, o["max_size"],
+                                                             back_texels=self._back_texels)
         o["densities"] = densities
         self.lightmap_seconds = scene_estimate.lightmap_seconds(texels, len(self.writer.targets))
-        preflight.check_uv_room(self.writer.targets, (lightmap_bake.UV_NAME, lightmap_bake.UV_BACK_NAME))
+        preflight.check_uv_room(self.writer.targets, (lightmap_bake.UV_NAME, lightmap_bake.UV_BACK_NAME),
+                                back_texels=self._back_texels)
         return warnings
 
     def _asked_density(self, ob):
         own = float(getattr(getattr(ob, "radiosity", None), "texel_density", 0.0) or 0.0)
         return own if own > 0 else self.lightmap["texel_density"]
+
+    def _back_texels(self, ob):
+        """Does this object's two-sided mesh get texels of its own on its back?"""
+        asked = self.lightmap["back_texels"]
+        if asked is not None:
+            return bool(asked)
+        return bool(getattr(getattr(ob, "radiosity", None), "lightmap_back", False))
 
     def _density(self, ob):
         return self.lightmap.get("densities", {}).get(ob.name) or self._asked_density(ob)
@@ -371,7 +383,8 @@ class BakeJob:
         self.writer.prepare()   # linked duplicates get their own mesh before their UV maps are set
         options = dict(texel_density=self._density, padding=o["padding"], max_size=o["max_size"],
                        content=o["content"], preview=False, half=o["half"], unwrap_again=o["unwrap_again"],
-                       rgbm_range=o["rgbm_range"], stitch_across=True)
+                       rgbm_range=o["rgbm_range"], stitch_across=True, atlas=o["atlas"],
+                       back_texels=self._back_texels, face_emission=self.extraction.face_emission)
         steps = getattr(lightmap_bake, "iter_bake_objects", None)
         if steps is not None:
             self._lightmap_steps = steps(self._result, self.writer.targets, o["directory"], **options)
@@ -442,9 +455,10 @@ def _per_object_steps(lightmap_bake, result, targets, directory, options):
     return records, lines
 
 
-def lightmap_options(props, *, lightmap_dir=None, texel_density=None, content=None):
+def lightmap_options(props, *, lightmap_dir=None, texel_density=None, content=None, atlas=None, back_texels=None):
     """The lightmap settings of a bake: the arguments given, else the scene's (props), else defaults.
-    The folder is resolved here so that a bad one fails before the solve, not after."""
+    The folder is resolved here so that a bad one fails before the solve, not after. back_texels
+    None leaves it to each object's Back Texels."""
     def get(name, default):
         return getattr(props, name, default) if props is not None else default
 
@@ -454,6 +468,9 @@ def lightmap_options(props, *, lightmap_dir=None, texel_density=None, content=No
     content = (content or get("lightmap_content", defaults.LIGHTMAP_CONTENT)).lower()
     if content not in CONTENTS:
         raise BakeError(f"Unknown lightmap content '{content}': use one of {', '.join(CONTENTS)}")
+    atlas = (atlas or get("lightmap_atlas", defaults.LIGHTMAP_ATLAS)).lower()
+    if atlas not in defaults.ATLAS_MODES:
+        raise BakeError(f"Unknown lightmap atlas '{atlas}': use one of {', '.join(defaults.ATLAS_MODES)}")
     folder = lightmap_dir if lightmap_dir else (get("lightmap_dir", "") or DEFAULT_LIGHTMAP_DIR)
     if folder.startswith("//"):
         if not bpy.data.filepath:
@@ -464,7 +481,8 @@ def lightmap_options(props, *, lightmap_dir=None, texel_density=None, content=No
     if os.path.exists(folder) and not os.path.isdir(folder):
         raise BakeError(f"Lightmap folder {folder} is a file")
     preflight.check_folder(folder)
-    return {"directory": folder, "texel_density": density, "content": content,
+    return {"directory": folder, "texel_density": density, "content": content, "atlas": atlas,
+            "back_texels": None if back_texels is None else bool(back_texels),
             "padding": int(get("lightmap_padding", 4)), "max_size": int(get("lightmap_max_size", 4096)),
             "half": not bool(get("lightmap_float", False)),
             "rgbm_range": 8.0 if bool(get("lightmap_rgbm", False)) else None,
@@ -501,14 +519,19 @@ def _plain(d):
 
 
 def run_bake(scene, *, quality=None, target=None, selected_only=None, progress=None,
-             lightmap_dir=None, texel_density=None, lightmap_content=None, on_plan=None):
+             lightmap_dir=None, texel_density=None, lightmap_content=None, lightmap_atlas=None,
+             back_texels=None, on_plan=None):
     """Bake `scene` to completion. progress(fraction, message) is called between steps; returning
     False cancels, keeping the partial result. on_plan(lines) gets the solver's plan before the first
     step. Raises BakeError for a scene that cannot be baked.
-    quality, target and selected_only default to the scene's settings (scene.radiosity). Targets LIGHTMAP and BOTH write `<object>_radiosity.exr` into lightmap_dir (default: the scene's
-    Lightmap Folder, '//lightmaps' beside the saved .blend) at texel_density texels per scene unit
-    (default: the scene's; objects with their own density keep it) holding lightmap_content
-    ('radiance', 'irradiance' or 'indirect'; default: the scene's)."""
+    quality, target and selected_only default to the scene's settings (scene.radiosity). Targets
+    LIGHTMAP and BOTH write lightmap images into lightmap_dir (default: the scene's Lightmap Folder,
+    '//lightmaps' beside the saved .blend): with lightmap_atlas 'shared' a few images the objects
+    share, `<scene>_lightmap_<n>.exr`, with 'object' one `<object>_radiosity.exr` each (default: the
+    scene's Atlas); at texel_density texels per scene unit (default: the scene's; objects with
+    their own density keep it) holding lightmap_content ('radiance', 'irradiance' or 'indirect';
+    default: the scene's). back_texels True gives every two-sided mesh back texels (default: each
+    object's Back Texels)."""
     def on_stage(p):
         # the setup has no partial result to keep: only a progress that says the user asked to stop
         # (the batch command's Ctrl+C sets its `cancel`) ends it; a False return ends the solve
@@ -519,7 +542,8 @@ def run_bake(scene, *, quality=None, target=None, selected_only=None, progress=N
         return None
 
     job = BakeJob(scene, quality=quality, target=target, selected_only=selected_only, lightmap_dir=lightmap_dir,
-                  texel_density=texel_density, lightmap_content=lightmap_content, on_stage=on_stage)
+                  texel_density=texel_density, lightmap_content=lightmap_content, lightmap_atlas=lightmap_atlas,
+                  back_texels=back_texels, on_stage=on_stage)
     if on_plan is not None:
         on_plan(job.plan_before)
     while not job.step(0.1):

@@ -3,6 +3,7 @@
     radiosity-bake INPUT.blend [--target vertex|lightmap|both]
                    [--quality draft|medium|high|reference]
                    [--texel-density N] [--lightmap-content radiance|irradiance|indirect]
+                   [--lightmap-atlas shared|object] [--back-texels]
                    [--output DIR] [--save-blend PATH] [--enable-scripts]
 
 Three ways to run it, one code path:
@@ -58,6 +59,7 @@ DEFAULTS = _load_defaults()
 QUALITIES = DEFAULTS.QUALITIES
 TARGETS = tuple(t.lower() for t in DEFAULTS.TARGETS)
 CONTENTS = DEFAULTS.CONTENTS
+ATLAS_MODES = DEFAULTS.ATLAS_MODES
 
 # First bytes of a .blend: plain, gzip-compressed (Blender < 3.0) or zstd-compressed (3.0+).
 BLEND_MAGIC = (b"BLENDER", b"\x1f\x8b", b"\x28\xb5\x2f\xfd")
@@ -80,9 +82,9 @@ def build_parser() -> argparse.ArgumentParser:
                         help="the .blend file to bake (inside Blender: defaults to the open file)")
     d = DEFAULTS
     parser.add_argument("--target", choices=TARGETS, default=d.TARGET.lower(),
-                        help="what the bake writes: the 'Radiosity' colour attribute (vertex), one "
-                             "<object>_radiosity.exr per mesh in DIR (lightmap) or both "
-                             f"(default: {d.TARGET.lower()}, as the panel's)")
+                        help="what the bake writes: the 'Radiosity' colour attribute (vertex), linear EXR "
+                             "lightmaps in DIR on each mesh's RadiosityUV map (lightmap; see --lightmap-atlas) "
+                             f"or both (default: {d.TARGET.lower()}, as the panel's)")
     parser.add_argument("--quality", choices=QUALITIES, default=d.QUALITY,
                         help=f"quality preset (default: {d.QUALITY})")
     parser.add_argument("--texel-density", metavar="N", type=_positive_float, default=d.TEXEL_DENSITY,
@@ -91,6 +93,13 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--lightmap-content", choices=CONTENTS, default=d.LIGHTMAP_CONTENT,
                         help="what lightmap texels hold: outgoing radiance, irradiance (no albedo) or "
                              f"indirect light only (default: {d.LIGHTMAP_CONTENT})")
+    parser.add_argument("--lightmap-atlas", choices=ATLAS_MODES, default=d.LIGHTMAP_ATLAS,
+                        help="shared: objects share a few power-of-two images at one texel density, "
+                             "<scene>_lightmap_<n>.exr; object: one image per object, <object>_radiosity.exr "
+                             f"(more files, more wasted space) (default: {d.LIGHTMAP_ATLAS})")
+    parser.add_argument("--back-texels", action="store_true",
+                        help="give every two-sided mesh back texels of its own (as many texels again); "
+                             "without it, only the objects whose Back Texels is set get them")
     parser.add_argument("--output", metavar="DIR",
                         help="folder for the results (default: <name>_radiosity beside the input)")
     parser.add_argument("--save-blend", metavar="PATH",
@@ -345,7 +354,8 @@ def _bake_and_save(args, pkg, source, output, save_blend, stem) -> list[str]:
         with ctrl_c_cancels(progress):
             report = bake.run_bake(scene, quality=args.quality, target=args.target.upper(),
                                    progress=progress, lightmap_dir=output, texel_density=args.texel_density,
-                                   lightmap_content=args.lightmap_content, on_plan=_print_lines)
+                                   lightmap_content=args.lightmap_content, lightmap_atlas=args.lightmap_atlas,
+                                   back_texels=True if args.back_texels else None, on_plan=_print_lines)
     except bake.BakeError as ex:
         raise CliError(str(ex)) from None
     finally:
@@ -366,7 +376,9 @@ def _bake_and_save(args, pkg, source, output, save_blend, stem) -> list[str]:
         with open(report_path, "w", encoding="utf-8") as fh:
             head = [f"input: {source}", f"quality: {args.quality}", f"target: {args.target}"]
             if args.target != "vertex":
-                head += [f"texel density: {args.texel_density:g}", f"lightmap content: {args.lightmap_content}"]
+                head += [f"texel density: {args.texel_density:g}", f"lightmap content: {args.lightmap_content}",
+                         f"lightmap atlas: {args.lightmap_atlas}",
+                         f"back texels: {'every two-sided mesh' if args.back_texels else 'objects that ask'}"]
             fh.write("\n".join([*head, *lines, ""]))
     except OSError as ex:
         raise CliError(f"cannot write {report_path}: {ex.strerror or ex}") from None

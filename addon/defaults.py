@@ -12,3 +12,5 @@ CONTENTS = ("radiance", "irradiance", "indirect")
 LIGHTMAP_CONTENT = "radiance"
 TEXEL_DENSITY = 32.0                         # lightmap texels per scene unit
 LIGHTMAP_DIR = "//lightmaps"                 # beside the saved .blend
+ATLAS_MODES = ("shared", "object")           # lightmap images: a shared atlas, or one per object
+LIGHTMAP_ATLAS = "shared"

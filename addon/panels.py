@@ -87,12 +87,16 @@ class RENDER_PT_radiosity_lightmap(_PropertiesPanel, bpy.types.Panel):
         if props.lightmap_dir.startswith("//") and not bpy.data.filepath:
             layout.label(text="Save the .blend first, or choose an absolute folder", icon="ERROR")
         col = layout.column()
-        for name in ("texel_density", "lightmap_padding", "lightmap_max_size", "lightmap_content"):
+        for name in ("lightmap_atlas", "texel_density", "lightmap_padding", "lightmap_max_size", "lightmap_content"):
             col.prop(props, name)
         col = layout.column(heading="Files")
         col.prop(props, "lightmap_float")
         col.prop(props, "lightmap_rgbm")
         layout.prop(props, "lightmap_unwrap_again")
+        # out to engines: the baked pages as glTF (addon/export.py); the operator says what is missing
+        row = layout.row()
+        row.active = any(lightmap_bake.page_of(ob) for ob in context.scene.objects if ob.type == "MESH")
+        row.operator("radiosity.export_gltf", text="Export glTF", icon="EXPORT")
 
 
 class RENDER_PT_radiosity_report(_PropertiesPanel, bpy.types.Panel):
@@ -127,8 +131,10 @@ class OBJECT_PT_radiosity(_PropertiesPanel, bpy.types.Panel):
         layout.prop(context.object.radiosity, "role")
         if context.object.radiosity.role == "":   # 'Receive Only' from an older file
             layout.label(text="Role 'Receive Only' is gone: baked as Normal", icon="INFO")
+        # (other types bake through a copy of their evaluated mesh, which takes these settings)
+        layout.prop(context.object.radiosity, "texel_density", text="Lightmap Density")
+        layout.prop(context.object.radiosity, "lightmap_back")
         if context.object.type == "MESH":
-            layout.prop(context.object.radiosity, "texel_density", text="Lightmap Density")
             layout.prop(context.object.radiosity, "bake_see_through")
 
 

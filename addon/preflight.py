@@ -63,8 +63,9 @@ def _millions(n):
     return f"{n / 1e6:.1f} M" if n >= 1e5 else f"{n:,.0f}"
 
 
-def texel_budget(targets, density_of, max_size, hard=HARD_TEXELS, soft=SOFT_TEXELS):
-    """The lightmaps of `targets` [(chunk, object)] at density_of(object) texels per unit, each capped
+def texel_budget(targets, density_of, max_size, hard=HARD_TEXELS, soft=SOFT_TEXELS, back_texels=False):
+    """The lightmaps of `targets` [(chunk, object)] at density_of(object) texels per unit (a two-sided
+    mesh's back counted too where back_texels(object), a bool or a function, asks for it), each capped
     to fit max_size (the unwrap would lower it anyway; lowering it here keeps xatlas from being asked
     for an atlas of millions of texels per side). Raises BakeError above `hard` total texels, naming
     the biggest objects and a density that fits. Returns ({object name: density to use}, warnings,
@@ -72,6 +73,8 @@ def texel_budget(targets, density_of, max_size, hard=HARD_TEXELS, soft=SOFT_TEXE
     rows = []
     for chunk, ob in targets:
         area = surface_area(chunk)
+        if chunk.two_sided and bool(back_texels(ob) if callable(back_texels) else back_texels):
+            area *= 2.0    # the back side's charts share the image
         asked = float(density_of(ob))
         used = min(asked, fitting_density(area, max_size)) if area > 0 else asked
         rows.append((ob.name, area, asked, used, texels(area, used)))
@@ -94,12 +97,15 @@ def texel_budget(targets, density_of, max_size, hard=HARD_TEXELS, soft=SOFT_TEXE
     return {n: used for n, _a, _asked, used, _t in rows}, warnings, total
 
 
-def check_uv_room(targets, uv_names):
-    """Raise BakeError naming the meshes that cannot take the lightmap's UV maps (Blender allows 8)."""
+def check_uv_room(targets, uv_names, back_texels=False):
+    """Raise BakeError naming the meshes that cannot take the lightmap's UV maps (Blender allows 8):
+    uv_names (front, back); the back map counts only for a two-sided mesh whose object gets back
+    texels (back_texels: a bool, or a function object -> bool)."""
     full = []
     for chunk, ob in targets:
         layers = ob.data.uv_layers
-        needed = [n for n in uv_names[:2 if chunk.two_sided else 1] if layers.get(n) is None]
+        back = chunk.two_sided and bool(back_texels(ob) if callable(back_texels) else back_texels)
+        needed = [n for n in uv_names[:2 if back else 1] if layers.get(n) is None]
         if len(layers) + len(needed) > MAX_UV_MAPS:
             full.append(ob.name)
     if full:

@@ -13,7 +13,7 @@ QUALITY_ITEMS = [
 
 TARGET_ITEMS = [
     ("VERTEX", "Colour Attribute", "Write outgoing radiance to the 'Radiosity' colour attribute"),
-    ("LIGHTMAP", "Lightmap", "Write one EXR lightmap per object on its 'RadiosityUV' map"),
+    ("LIGHTMAP", "Lightmap", "Write linear EXR lightmap images on each mesh's 'RadiosityUV' map (its second UV map)"),
     ("BOTH", "Both", "Write the colour attributes and the lightmaps"),
 ]
 
@@ -21,6 +21,12 @@ CONTENT_ITEMS = [
     ("radiance", "Radiance", "Outgoing radiance: the lit look, as the colour attribute"),
     ("irradiance", "Irradiance", "The light arriving, free of albedo (for engines that multiply by their own textures)"),
     ("indirect", "Indirect", "Indirect light only (for engines that keep direct light dynamic)"),
+]
+
+ATLAS_ITEMS = [
+    ("SHARED", "Shared", "Objects share a few power-of-two images at one texel density: fewer files and fewer "
+                         "wasted texels, the same detail on every object"),
+    ("OBJECT", "Per Object", "One image per object (<object>_radiosity.exr): more files, more wasted space"),
 ]
 
 METHOD_ITEMS = [
@@ -110,17 +116,28 @@ class RadiositySceneSettings(bpy.types.PropertyGroup):
 
     # Lightmaps (targets LIGHTMAP and BOTH)
     lightmap_dir: StringProperty(name="Lightmap Folder", default=defaults.LIGHTMAP_DIR, subtype="DIR_PATH",
-                                 description="Where <object>_radiosity.exr files go ('//' is the saved .blend's folder)")
-    texel_density: FloatProperty(name="Texel Density", default=defaults.TEXEL_DENSITY, min=0.01, soft_min=1.0, soft_max=512.0,
-                                 description="Lightmap texels per scene unit (objects can set their own)")
-    lightmap_padding: IntProperty(name="Padding", default=4, min=0, max=64,
-                                  description="Texels between charts, filled from their chart (dilation)")
-    lightmap_max_size: IntProperty(name="Max Size", default=4096, min=16, max=16384,
-                                   description="Largest lightmap width or height; the density drops to fit")
+                                 description="Where the lightmap images go: <scene>_lightmap_<n>.exr with a shared "
+                                             "atlas, <object>_radiosity.exr per object ('//': beside the saved .blend)")
+    lightmap_atlas: EnumProperty(name="Atlas", items=ATLAS_ITEMS, default=defaults.LIGHTMAP_ATLAS.upper(),
+                                 description="Shared: objects share a few power-of-two images at one texel density. "
+                                             "Per Object: one image per object (more files, more wasted space)")
+    texel_density: FloatProperty(
+        name="Texel Density", default=defaults.TEXEL_DENSITY, min=0.01, soft_min=1.0, soft_max=512.0,
+        description="Lightmap texels per scene unit (objects can set their own): higher gives sharper shadows "
+                    "and contacts; texels, time and memory grow with its square")
+    lightmap_padding: IntProperty(
+        name="Padding", default=4, min=0, max=64,
+        description="Texels between charts, filled from their chart: more keeps filtering and mip-maps from "
+                    "bleeding one chart into another, at the cost of image space")
+    lightmap_max_size: IntProperty(
+        name="Max Size", default=4096, min=16, max=16384,
+        description="Largest lightmap width or height: an object that would not fit gets a lower density "
+                    "(blurrier light), and more objects start a new image")
     lightmap_content: EnumProperty(name="Content", items=CONTENT_ITEMS, default=defaults.LIGHTMAP_CONTENT,
                                    description="What a texel stores")
     lightmap_float: BoolProperty(name="Full Float", default=False,
-                                 description="32-bit float EXR instead of half float")
+                                 description="32-bit float EXR instead of half float: twice the file size, "
+                                             "no difference a display shows")
     lightmap_rgbm: BoolProperty(name="RGBM PNG", default=False,
                                 description="Also write an 8-bit RGBM PNG beside each EXR (range 8) for game engines")
     lightmap_unwrap_again: BoolProperty(name="Unwrap Again", default=False,
@@ -139,6 +156,10 @@ class RadiosityObjectSettings(bpy.types.PropertyGroup):
     role: EnumProperty(name="Role", items=ROLE_ITEMS, default="NORMAL")
     texel_density: FloatProperty(name="Texel Density", default=0.0, min=0.0, soft_max=512.0,
                                  description="This object's lightmap texels per scene unit (0 = the scene's)")
+    lightmap_back: BoolProperty(
+        name="Back Texels", default=False,
+        description="Bake the back of this two-sided mesh into texels of its own (costs as many texels again, "
+                    "and the time to bake them). Off: engines show the front's light on both sides")
     bake_see_through: BoolProperty(
         name="Bake Glass", default=False,
         description="Give this object a result (colour attribute, lightmap) although all its materials let light "
