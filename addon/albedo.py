@@ -8,11 +8,17 @@ Darken, Lighten, Difference) and the linear weights of shaders (a Principled BSD
 colour, Mix and Add Shader). Each face's reflectance is the expression averaged over the face (a
 lattice of points in proportion to the texels it covers); `Albedo.at` gives it at any point of a
 face (per texel, per corner) for the outputs that want the texture itself.
+
+The outputs (the colour attribute's corners, the radiance lightmap's texels) show the texture the
+same way, through `at_points` and `shade`: a diffuse surface's outgoing radiance is its albedo
+where the point lies x the irradiance there / pi, plus what it emits; `TexturedRadiance` is a core
+Result whose radiance does that on textured chunks.
 """
 import numpy as np
 
 MAX_SAMPLES_PER_SIDE = 8      # a face covering many texels is averaged on up to 8 x 8 sub-triangles
 RENDER_UV = None              # the UV map an Image Texture reads when nothing says which
+INTO_FACE = 1e-3              # barycentric weight toward the centre at which a point reads its face's texture
 
 
 def srgb_to_linear(c):
@@ -223,3 +229,93 @@ class Albedo:
                 bary = np.tile(lat, (len(rows), 1))
                 out[rows] = self.at(tri, bary).reshape(len(rows), S, 3).mean(axis=1)
         return out
+
+
+# -- the outputs: radiance that shows the texture ---------------------------------------------------
+def barycentric(chunk, points, tri):
+    """Where points read the texture: barycentric coordinates (N,3) of `points` in an extract.Chunk's
+    kept triangles `tri` (N,). A corner of its own triangle is its vertex; other points (a texel's
+    sample, a base corner projected onto an evaluated surface, a corner lent a neighbour's
+    triangle) are projected into the triangle."""
+    corners = chunk.world[chunk.tris[tri]]                        # (N,3,3)
+    a, e1, e2 = corners[:, 0], corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0]
+    d = points - a
+    d11, d12, d22 = (e1 * e1).sum(1), (e1 * e2).sum(1), (e2 * e2).sum(1)
+    d1, d2 = (d * e1).sum(1), (d * e2).sum(1)
+    den = d11 * d22 - d12 * d12
+    den = np.where(np.abs(den) > 1e-300, den, 1.0)
+    v, w = (d22 * d1 - d12 * d2) / den, (d11 * d2 - d12 * d1) / den
+    bary = np.clip(np.column_stack([1 - v - w, v, w]), 0.0, None)
+    bary /= np.maximum(bary.sum(1, keepdims=True), 1e-300)
+    # the exact vertex where the point is one of the triangle's own corners (no rounding at texel edges)
+    hit = np.all(np.isclose(corners, points[:, None, :], rtol=0.0, atol=1e-9), axis=2)
+    own = hit.any(1)
+    bary[own] = np.eye(3)[np.argmax(hit[own], axis=1)]
+    # a hair into the triangle: a corner on a texel edge (a face edge along it, the image's border)
+    # shows the texel of its own face, not the one across the edge or the wrapped-around one
+    return (1.0 - INTO_FACE) * bary + INTO_FACE / 3.0
+
+
+def at_points(chunk, points, faces):
+    """The texture's albedo at `points` (N,3) lying on core `faces` (N,) of a textured chunk
+    (chunk.albedo set): (mask (N,) where a textured material lies, albedo (K,3) there)."""
+    tri = np.asarray(faces, np.int64) - chunk.faces.start
+    rho = chunk.albedo.at(tri, barycentric(chunk, np.asarray(points, np.float64), tri))
+    mask = ~np.isnan(rho[:, 0])
+    return mask, rho[mask]
+
+
+def shade(rho, irradiance, visible, emission):
+    """Outgoing radiance (K,3) of diffuse points of albedo `rho` (K,3) receiving `irradiance` (K,3):
+    rho x E / pi, plus `emission` (K,3) where the point is `visible` (not buried)."""
+    E = np.nan_to_num(np.asarray(irradiance, np.float64), nan=0.0, posinf=0.0, neginf=0.0)
+    return rho * E / np.pi + np.where(np.asarray(visible, bool)[:, None], emission, 0.0)
+
+
+class TexturedRadiance:
+    """A core Result whose 'radiance' shows the textures of `chunks` (extract.Chunk with albedo):
+    on their textured faces evaluate() gives shade(albedo at the point, irradiance, ...), elsewhere
+    and for the other quantities exactly the Result's own values. face_emission (F,3): each core
+    face's emitted radiance (Extraction.face_emission). Everything else is the Result's."""
+
+    def __init__(self, result, chunks, face_emission):
+        self._result = result
+        self._emission = np.asarray(face_emission, np.float64)
+        self._chunks = [c for c in chunks if c.albedo is not None]
+        self._chunk_of = np.full(len(self._emission), -1, np.int64)   # core face -> index into _chunks
+        for k, c in enumerate(self._chunks):
+            self._chunk_of[c.faces.start:c.faces.stop] = k
+
+    def __getattr__(self, name):
+        return getattr(self._result, name)
+
+    def radiance_at(self, points, faces, side=+1):
+        return self.evaluate(points, faces, side, "radiance")[0]
+
+    def evaluate(self, points, faces, side=+1, quantity="radiance", shadow_samples=None):
+        result = self._result
+        pts = np.asarray(points, np.float64).reshape(-1, 3)
+        faces = np.asarray(faces, np.int64).reshape(-1)
+        if quantity != "radiance" or len(faces) != len(pts) or not len(pts) \
+                or faces.min() < 0 or faces.max() >= len(self._chunk_of):
+            return result.evaluate(points, faces, side, quantity, shadow_samples)   # (its errors too)
+        owner = self._chunk_of[faces]
+        textured = np.zeros(len(pts), bool)
+        rho = np.zeros((len(pts), 3))
+        for k in np.unique(owner[owner >= 0]):
+            sel = np.flatnonzero(owner == k)
+            mask, r = at_points(self._chunks[k], pts[sel], faces[sel])
+            textured[sel[mask]] = True
+            rho[sel[mask]] = r
+        if not textured.any():
+            return result.evaluate(pts, faces, side, quantity, shadow_samples)
+        # (a point's value does not depend on the others evaluated with it: untextured points get
+        # exactly what the Result alone gives them)
+        out, visible = np.zeros((len(pts), 3)), np.zeros(len(pts), bool)
+        plain = ~textured
+        if plain.any():
+            out[plain], visible[plain] = result.evaluate(pts[plain], faces[plain], side, "radiance", shadow_samples)
+        E, seen = result.evaluate(pts[textured], faces[textured], side, "irradiance", shadow_samples)
+        out[textured] = shade(rho[textured], E, seen, self._emission[faces[textured]])
+        visible[textured] = seen
+        return out, visible

@@ -31,7 +31,7 @@ from dataclasses import dataclass
 import bpy
 import numpy as np
 
-from . import rc
+from . import albedo, rc
 from .extract import foreach, sharp_edges
 
 UV_NAME = "RadiosityUV"
@@ -499,7 +499,7 @@ def _page_names(prefix, count, taken):
 def iter_bake_objects(result, targets, directory, *, texel_density=32.0, padding=4, max_size=4096,
                       content="radiance", half=True, preview=False, samples=3, stitch_across=True,
                       unwrap_again=False, rgbm_range=None, skip_dark_backs=True, back_texels=False,
-                      atlas="shared", page_prefix=None):
+                      atlas="shared", page_prefix=None, face_emission=None):
     """Lightmaps for writeback.Writer.targets [(chunk, object)] after a solve, as a generator that
     yields a Progress between steps of at most a few tenths of a second (xatlas runs in a child
     process meanwhile; texels are evaluated in chunks) and returns (records, report lines):
@@ -523,7 +523,10 @@ def iter_bake_objects(result, targets, directory, *, texel_density=32.0, padding
     one by one (a caller that stops during writing keeps the objects in `records`). Edges where
     objects on different pages meet are stitched across their images (stitch_across; objects on one
     page are stitched with the page). With rgbm_range, an 8-bit RGBM PNG (decode (rgb * a)^2 *
-    range) is written next to each EXR. A record (one per object) is a dict with object, page,
+    range) is written next to each EXR. With face_emission (the extraction's (F,3) emission per core
+    face), a textured object's radiance texels show its texture: albedo at the texel x irradiance /
+    pi + emission (albedo.TexturedRadiance); other objects' texels are the Result's. A record (one
+    per object) is a dict with object, page,
     path, rgbm, image, size (of its page), charts, texel_density, texels, seconds per stage and
     seam_jump."""
     import time
@@ -633,7 +636,8 @@ def iter_bake_objects(result, targets, directory, *, texel_density=32.0, padding
         tri_sides = np.concatenate([layouts[k].tri_sides for k in ks])
         t1 = time.perf_counter()
         label = todo[ks[0]][1].name if len(ks) == 1 else f"{name} ({len(ks)} objects)"
-        steps = _core("lightmap").iter_bake(result, whole, verts, quantity=content, samples=samples,
+        steps = _core("lightmap").iter_bake(_page_result(result, [todo[k][0] for k in ks], content, face_emission),
+                                            whole, verts, quantity=content, samples=samples,
                                             tri_faces=tri_faces, tri_sides=tri_sides)
         lm = yield from _forward(steps, lambda f: progress(f"texels {label}", U + E * (done + page_share * f)))
         done += page_share
@@ -690,6 +694,15 @@ def iter_bake_objects(result, targets, directory, *, texel_density=32.0, padding
                      f"for {len(records)} objects to {directory}: {sizes}")
     yield progress("done", 1.0)
     return records, lines
+
+
+def _page_result(result, chunks, content, face_emission):
+    """What a page's texels are evaluated from: the Result, or where the page holds textured objects
+    and the texels hold radiance, the Result that shows their textures."""
+    textured = [c for c in chunks if c.albedo is not None]
+    if content != "radiance" or face_emission is None or not textured:
+        return result
+    return albedo.TexturedRadiance(result, textured, face_emission)
 
 
 def _texels_per_part(lm, whole, polygon_counts):

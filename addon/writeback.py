@@ -8,13 +8,13 @@ import bpy
 import numpy as np
 from mathutils.bvhtree import BVHTree
 
+from . import albedo
 from .extract import foreach
 
 FRONT = "Radiosity"
 BACK = "RadiosityBack"
 MARK = "radiosity_baker"  # custom property on the mesh: what this add-on wrote and what it replaced
 SHARED_FROM = "radiosity_shared_from"  # on a linked duplicate's own copy: the name of the mesh it shared
-INTO_FACE = 1e-3   # barycentric weight toward the centre at which a corner reads its face's texture
 
 
 class Writer:
@@ -65,12 +65,12 @@ class Writer:
     def _corner_albedo(self, chunk, points, faces, valid):
         """The texture's colour at each corner of a textured chunk (where a textured material lies):
         (mask over the corners, albedo (K,3), emission (K,3))."""
-        tri = faces - chunk.faces.start
-        rho = np.full((len(points), 3), np.nan)
+        mask = np.zeros(len(points), bool)
+        rho = np.zeros((0, 3))
         if valid.any():
-            rho[valid] = chunk.albedo.at(tri[valid], _barycentric(chunk, points[valid], tri[valid]))
-        mask = valid & ~np.isnan(rho[:, 0])
-        return mask, rho[mask], self._face_emission[faces[mask]]
+            textured, rho = albedo.at_points(chunk, points[valid], faces[valid])
+            mask[np.flatnonzero(valid)[textured]] = True
+        return mask, rho, self._face_emission[faces[mask]]
 
     @property
     def lines(self):
@@ -127,12 +127,10 @@ class Writer:
         points = np.concatenate([s[0][t[0]] for _c, s, t in textured])
         faces = np.concatenate([s[1][t[0]] for _c, s, t in textured])
         irradiance, visible = result.evaluate(points, faces, side, quantity="irradiance")
-        irradiance = np.nan_to_num(np.asarray(irradiance, np.float64), nan=0.0, posinf=0.0, neginf=0.0)
         start = 0
         for c, _s, (mask, rho, emission) in textured:
             k = len(rho)
-            E, seen = irradiance[start:start + k], visible[start:start + k, None]
-            out[id(c)][mask, :3] = rho * E / np.pi + np.where(seen, emission, 0.0)
+            out[id(c)][mask, :3] = albedo.shade(rho, irradiance[start:start + k], visible[start:start + k], emission)
             start += k
 
     @property
@@ -175,30 +173,6 @@ def _corner_samples(chunk, mesh):
         if loc is not None:
             points[i], faces[i], valid[i] = loc, index, True
     return points, faces + chunk.faces.start, valid
-
-
-def _barycentric(chunk, points, tri):
-    """Where a corner reads the texture: barycentric coordinates (N,3) of `points` in the chunk's
-    kept triangles `tri` (N,). A corner of its own triangle is its vertex; others (a base corner
-    projected onto an evaluated surface, a corner lent a neighbour's triangle) are projected into
-    the triangle."""
-    corners = chunk.world[chunk.tris[tri]]                        # (N,3,3)
-    a, e1, e2 = corners[:, 0], corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0]
-    d = points - a
-    d11, d12, d22 = (e1 * e1).sum(1), (e1 * e2).sum(1), (e2 * e2).sum(1)
-    d1, d2 = (d * e1).sum(1), (d * e2).sum(1)
-    den = d11 * d22 - d12 * d12
-    den = np.where(np.abs(den) > 1e-300, den, 1.0)
-    v, w = (d22 * d1 - d12 * d2) / den, (d11 * d2 - d12 * d1) / den
-    bary = np.clip(np.column_stack([1 - v - w, v, w]), 0.0, None)
-    bary /= np.maximum(bary.sum(1, keepdims=True), 1e-300)
-    # the exact vertex where the point is one of the triangle's own corners (no rounding at texel edges)
-    hit = np.all(np.isclose(corners, points[:, None, :], rtol=0.0, atol=1e-9), axis=2)
-    own = hit.any(1)
-    bary[own] = np.eye(3)[np.argmax(hit[own], axis=1)]
-    # a hair into the triangle: a corner on a texel edge (a face edge along it, the image's border)
-    # shows the texel of its own face, not the one across the edge or the wrapped-around one
-    return (1.0 - INTO_FACE) * bary + INTO_FACE / 3.0
 
 
 def _sample(result, points, faces, valid, side):
