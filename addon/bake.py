@@ -11,6 +11,7 @@ import bpy
 import numpy as np
 
 from . import baked_copies, defaults, extract, preflight, rc, report, scene_estimate, writeback
+from .solve_worker import SolveWorker
 from .extract import BakeError  # noqa: F401  (part of this module's API)
 from .report import BakeReport, plan_lines, setup_message  # noqa: F401  (part of this module's API)
 
@@ -57,8 +58,10 @@ class BakeJob:
                  lightmap_dir=None, texel_density=None, lightmap_content=None, lightmap_atlas=None,
                  back_texels=None, on_stage=None, background=False):
         """on_stage(progress): the solver's setup stages (reading faces, contact lines, patches, buried
-        points), before the first step; returning False cancels. background: the setup runs in a
-        thread while step() returns at once (the UI stays live; the message says the stage).
+        points), before the first step; returning False cancels. background: the setup, then the
+        solve, run in threads of their own (solve_worker) while step() only polls them and returns at
+        once (the UI stays live; the message says the stage); the lightmap phase, which writes bpy
+        data, runs in step() a slice at a time either way.
         lightmap_atlas ('shared' / 'object') and back_texels (True: every two-sided mesh) override the
         scene's Atlas and the objects' Back Texels."""
         self.t0 = time.perf_counter()
@@ -106,6 +109,7 @@ class BakeJob:
             self._lightmap_steps, self._lm_progress, self._lm_outcome = None, None, None
             self._lm_t0, self._lm_phase, self._lm_fraction = 0.0, "", 0.0
             self._shown_fraction = 0.0
+            self._worker = None   # the solve's thread (background bakes), from the end of the setup
             self.cancelled = False
             self.done = False
             if background:
@@ -191,6 +195,8 @@ class BakeJob:
             self._restore_previews()
             raise self._setup_error
         self._show_plan()
+        if not self.cancelled:
+            self._worker = SolveWorker(self.solver, preview=self._preview_values, final=self._final_values)
         return False
 
     @property
@@ -224,7 +230,11 @@ class BakeJob:
                 raise BakeError("The bake was cancelled before the first shot: nothing was written")
             time.sleep(min(seconds, 0.05))
             return False
-        if self.done or self.cancelled:
+        if self.done:
+            return True
+        if self._worker is not None:
+            return self._poll_worker(seconds)
+        if self.cancelled:
             return True
         if self._lightmap_steps is not None:
             self.done = self._lightmap_step(seconds)
@@ -238,6 +248,71 @@ class BakeJob:
             return False
         self.done = solved
         return self.done
+
+    def _poll_worker(self, seconds):
+        """step() while the solve runs in its thread: True once it has ended, or after Esc."""
+        if not self._take_worker_result():
+            time.sleep(min(seconds, 0.005))   # a caller polling in a loop leaves the worker the GIL
+            return False
+        if self.cancelled:
+            return True
+        if self.lightmap is not None:
+            self._start_lightmaps()
+            return False
+        self.done = True
+        return True
+
+    def _take_worker_result(self):
+        """Once the solve's thread has ended: its result and the attributes' values, written now
+        (bpy data, on this thread); False while it still runs."""
+        w = self._worker
+        try:
+            if not w.poll():
+                return False
+        except rc.RadiosityError as e:
+            self._worker = None
+            raise BakeError(f"The solver stopped: {e}") from None
+        except BaseException:
+            self._worker = None
+            raise
+        self._worker = None
+        result, values = w.final_value
+        self._write_attributes(result, values)
+        return True
+
+    @property
+    def solve_thread(self):
+        """The solve's thread (a SolveWorker) while it runs, else None."""
+        return self._worker
+
+    @property
+    def result(self):
+        """The solution once the solve has ended (the final or, after cancel(), the partial one)."""
+        return self._result
+
+    @property
+    def stopping(self):
+        """True after cancel() while the solve's thread is still finishing its step."""
+        return self.cancelled and self._worker is not None and self._worker.running
+
+    # the solve's thread calls these between its steps and at its end: numpy only, no bpy data
+    def _preview_values(self, solver):
+        try:
+            return self.writer.values(solver.result())
+        except rc.RadiosityError as e:
+            raise BakeError(f"The preview cannot be written: {e}") from None
+
+    def _final_values(self, solver):
+        try:
+            result = solver.result()
+            return result, (self.writer.values(result) if self.writes_attributes else None)
+        except rc.RadiosityError as e:
+            raise BakeError(f"The result cannot be written: {e}") from None
+
+    def _solver_progress(self):
+        # while the thread solves, the progress it posted after its last step: the solver's arrays
+        # are its own then (a step may be resizing them)
+        return self._worker.progress if self._worker is not None else self.solver.progress
 
     @property
     def fraction(self):
@@ -263,7 +338,7 @@ class BakeJob:
         return solve / (solve + max(self.lightmap_seconds, 0.1))
 
     def _solve_fraction(self):
-        p = self.solver.progress
+        p = self._solver_progress()
         tol = float(getattr(self.settings, "tolerance", 0.01) or 0.01)
         r = float(getattr(p, "residual", 1.0) or 0.0)
         f = 1.0 if r <= tol else (math.log(max(r, 1e-300)) / math.log(tol) if 0 < tol < 1 and r < 1 else 0.0)
@@ -281,7 +356,7 @@ class BakeJob:
             if f > 0.02:   # from the phase's own pace once it has one, else from its estimate
                 return spent / f * (1 - f)
             return max(self.lightmap_seconds - spent, 0.0)
-        eta = getattr(self.solver.progress, "eta", None)
+        eta = getattr(self._solver_progress(), "eta", None)
         if eta is not None and self.lightmap is not None:
             eta += self.lightmap_seconds
         return eta
@@ -301,16 +376,26 @@ class BakeJob:
             return setup_message(self._setup_stage)
         if self._lightmap_steps is not None:
             return f"Radiosity lightmaps: {self._lm_phase}, {self._lm_fraction:.0%}{report.eta_text(self.eta)}"
-        p = self.solver.progress
+        if self.stopping:
+            return "Radiosity: cancelling after the current step, keeping the result so far"
+        p = self._solver_progress()
         eta = self.eta
         stage = getattr(p, "stage", "")
+        long_step = self._worker.in_step_for if self._worker is not None else 0.0
         return (f"Radiosity{' (' + stage + ')' if stage else ''}: {int(p.shots)} shots, unsent {float(p.residual):.2%}"
-                + (f", about {eta:.0f} s left" if eta is not None else ""))
+                + (f", about {eta:.0f} s left" if eta is not None else "")
+                + (f", one long step {long_step:.0f} s so far" if long_step >= 2.0 else ""))
 
     def preview(self):
         """Write the current partial solution to the attributes (the viewport shows it); nothing for
         a lightmap-only bake (it writes no attributes)."""
         if not self.writes_attributes or self.solver is None or self._lightmap_steps is not None or self.done:
+            return
+        if self._worker is not None:   # the thread evaluates it between its steps; written here
+            values = self._worker.take_preview()
+            if values is not None:
+                self.writer.store(values)
+            self._worker.request_preview()
             return
         try:
             self.writer.write(self.solver.result())
@@ -318,12 +403,19 @@ class BakeJob:
             raise BakeError(f"The preview cannot be written: {e}") from None
 
     def cancel(self):
+        """Esc: the solve stops after its current step (a threaded one ends while step() polls; the
+        lightmap phase at its next slice) and finish() keeps the result so far."""
         self.cancelled = True
-        if self.solver is not None and hasattr(self.solver, "cancel"):
+        if self._worker is not None:
+            self._worker.stop()
+        elif self.solver is not None and hasattr(self.solver, "cancel"):
             self.solver.cancel()  # the core then marks its stats as cancelled
 
     def finish(self):
         try:
+            if self._worker is not None:   # finish() while the thread still solves: wait for it
+                self._worker.join()
+                self._take_worker_result()
             if self._result is None:     # cancelled during the solve, or no lightmaps: write it now
                 self._write_attributes()
             result, n = self._result, self._n_written
@@ -369,16 +461,23 @@ class BakeJob:
                                plan=plan_part, results=results)
 
     # -- the lightmap phase, driven a slice at a time by step()
-    def _write_attributes(self):
+    def _write_attributes(self, result=None, values=None):
+        """Write the solution (result and values: the solve's thread already evaluated them)."""
         try:
-            self._result = self.solver.result()
-            self._n_written = self.writer.write(self._result) if self.writes_attributes else 0
+            self._result = result if result is not None else self.solver.result()
+            if not self.writes_attributes:
+                self._n_written = 0
+            elif values is not None:
+                self._n_written = self.writer.store(values)
+            else:
+                self._n_written = self.writer.write(self._result)
         except rc.RadiosityError as e:
             raise BakeError(f"The result cannot be written: {e}") from None
 
     def _start_lightmaps(self):
         from . import lightmap_bake
-        self._write_attributes()
+        if self._result is None:
+            self._write_attributes()
         o = self.lightmap
         self.writer.prepare()   # linked duplicates get their own mesh before their UV maps are set
         options = dict(texel_density=self._density, padding=o["padding"], max_size=o["max_size"],

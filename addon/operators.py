@@ -1,5 +1,6 @@
-"""Bake and Clear operators. Bake is modal in the UI (steps on a timer, live preview, Esc cancels)
-and runs to completion in execute() for scripts and background mode."""
+"""Bake and Clear operators. Bake is modal in the UI (its timer polls the bake, whose setup and solve
+run in threads of their own, writes the live preview and steps the lightmap phase; Esc cancels) and
+runs to completion in execute() for scripts and background mode."""
 import time
 import traceback
 
@@ -17,6 +18,24 @@ def _object_mode(context):
         bpy.ops.object.mode_set(mode="OBJECT")
 
 
+class BakeTicker:
+    """What the modal Bake does on each timer event, the UI aside: poll the job (a slice of the
+    lightmap phase, else a look at the threads), and write the live preview when it is due."""
+
+    def __init__(self, job):
+        self.job = job
+        self._last_preview = time.perf_counter()
+
+    def __call__(self):
+        """True once the bake has ended (solved, or stopped after cancel())."""
+        done = self.job.step(STEP_SECONDS)
+        now = time.perf_counter()
+        if not done and now - self._last_preview > PREVIEW_EVERY:
+            self.job.preview()  # the viewport shows the estimate so far
+            self._last_preview = now
+        return done
+
+
 def _report_lines(op, report):
     # one line in the status bar; the whole report stays in the Last Bake panel
     op.report({"WARNING"} if report.cancelled or report.warnings else {"INFO"}, report.status_line)
@@ -30,7 +49,8 @@ class RADIOSITY_OT_bake(bpy.types.Operator):
 
     _job = None
     _timer = None
-    _last_preview = 0.0
+    _tick = None
+    _failed = False   # an unexpected error cancelled the bake: it ends once the solve's thread stops
 
     @classmethod
     def poll(cls, context):
@@ -73,7 +93,7 @@ class RADIOSITY_OT_bake(bpy.types.Operator):
         if job is None:
             return {"CANCELLED"}
         self._job = job
-        self._last_preview = time.perf_counter()
+        self._tick, self._failed = BakeTicker(job), False
         props = context.scene.radiosity
         props.is_baking, props.progress, props.progress_text = True, 0.0, "Radiosity: starting"
         wm = context.window_manager
@@ -84,27 +104,29 @@ class RADIOSITY_OT_bake(bpy.types.Operator):
 
     def modal(self, context, event):
         if event.type == "ESC":
+            # the solve's thread ends its current step first: the timer polls it until then, and
+            # the UI stays live meanwhile
             self._job.cancel()
-            return self._end(context)
+            return {"RUNNING_MODAL"}
         if event.type != "TIMER":
             return {"PASS_THROUGH"}
+        if self._failed:
+            return {"RUNNING_MODAL"} if self._job.stopping else self._end(context)
         try:
-            done = self._job.step(STEP_SECONDS)
-            now = time.perf_counter()
-            if now - self._last_preview > PREVIEW_EVERY:
-                self._job.preview()  # the viewport shows the estimate so far
-                self._last_preview = now
-        except bake.BakeError as e:   # the setup found the scene cannot be solved
-            self.report({"ERROR"}, str(e))
+            done = self._tick()
+        except bake.BakeError as e:   # the setup or the solve found the scene cannot be solved
+            by_user = self._job.cancelled   # Esc during the setup: nothing to keep
+            self.report({"WARNING"} if by_user else {"ERROR"}, str(e))
             self._job.cancel()
-            self._end(context)
-            context.scene.radiosity.last_report = f"Error: {e}"
+            self._end(context, quiet=by_user)
+            context.scene.radiosity.last_report = str(e) if by_user else f"Error: {e}"
             return {"CANCELLED"}
         except Exception as e:  # noqa: BLE001  (e.g. an object deleted while baking)
             traceback.print_exc()
             self.report({"ERROR"}, f"Radiosity bake failed: {e}")
             self._job.cancel()
-            return self._end(context)
+            self._failed = True
+            return {"RUNNING_MODAL"} if self._job.stopping else self._end(context)
         props = context.scene.radiosity
         props.progress, props.progress_text = self._job.fraction, self._job.message
         context.window_manager.progress_update(int(1000 * props.progress))
@@ -116,7 +138,7 @@ class RADIOSITY_OT_bake(bpy.types.Operator):
             return self._end(context)
         return {"RUNNING_MODAL"}
 
-    def _end(self, context):
+    def _end(self, context, quiet=False):
         wm = context.window_manager
         if self._timer is not None:
             wm.event_timer_remove(self._timer)
@@ -126,7 +148,8 @@ class RADIOSITY_OT_bake(bpy.types.Operator):
         props = context.scene.radiosity
         props.is_baking, props.progress, props.progress_text = False, 0.0, ""
         if self._job.solver is None:   # cancelled while the solver was still being set up
-            self.report({"WARNING"}, "Radiosity bake cancelled before the first shot: nothing was written")
+            if not quiet:
+                self.report({"WARNING"}, "Radiosity bake cancelled before the first shot: nothing was written")
             return {"CANCELLED"}
         try:
             report = self._job.finish()

@@ -84,9 +84,19 @@ class Writer:
 
     def write(self, result):
         """Write (or rewrite) the attributes from `result`; returns the number of meshes written."""
-        self.prepare()
+        return self.store(self.values(result))
+
+    def values(self, result):
+        """The corners' colours from `result`, for store(). No bpy data: a solve's own thread may
+        evaluate them while Blender's main thread stays live."""
         front = self._evaluate(result, +1, [t for t in self.targets])
         back = self._evaluate(result, -1, [t for t in self.targets if t[0].two_sided])
+        return front, back
+
+    def store(self, values):
+        """Write (or rewrite) the attributes from values(); returns the number of meshes written."""
+        self.prepare()
+        front, back = values
         for c, ob in self.targets:
             mesh = ob.data
             _record(mesh)

@@ -1,14 +1,17 @@
 """Never frozen (issue 16): the modal operator's steps (BakeJob.step) stay short through the whole
-bake, the lightmap phase included, with a progress fraction, the phase's name and an ETA; Esc during
-the lightmaps keeps what was written and the report names what was not."""
+bake, the lightmap phase included, with a progress fraction, the phase's name and an ETA; the solve
+runs in a thread of its own while the main thread polls, even through a solver step of seconds; Esc
+during the solve ends it after that step, and Esc during the lightmaps keeps what was written and
+the report names what was not."""
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 bpy = pytest.importorskip("bpy")
 
-from addon import bake, lightmap_bake as lmb  # noqa: E402
+from addon import bake, lightmap_bake as lmb, operators, rc  # noqa: E402
 
 STEP = 0.03          # operators.STEP_SECONDS
 LONGEST = 0.5        # a step's wall time on a loaded 2-core machine; about 0.1 s when quiet
@@ -61,9 +64,12 @@ def test_every_step_is_short_and_the_lightmap_phase_is_followed(build, tmp_path)
 
 
 def _step_until(job, predicate):
+    # one lightmap step at a time (seconds=0): a sub-phase as short as writing a shared page is
+    # seen whatever the machine's speed
     t0 = time.perf_counter()
     while not predicate():
-        assert not job.step(STEP), "the bake ended before the moment the test waits for"
+        seconds = 0.0 if job.phase == "lightmaps" else STEP
+        assert not job.step(seconds), "the bake ended before the moment the test waits for"
         assert time.perf_counter() - t0 < 300
 
 
@@ -107,3 +113,96 @@ def test_esc_during_the_texels_writes_no_lightmap(build, tmp_path):
     assert all(f"'{n}'" in line for n in ("Box", "Crate", "Room"))
     assert not [im for im in bpy.data.images if im.get(lmb.IMAGE_TAG)]
     assert "Radiosity" in bpy.data.objects["Room"].data.color_attributes
+
+
+# -- the solve in its own thread: a scene whose contact refinement is one solver step of seconds
+
+POLL_CPU = 0.2       # the main thread's CPU time per poll (the issue's budget)
+LONG_STEP = 0.3      # a solver step at least this long: the worker is "mid-step" for the test
+
+
+def _contact_room(build):
+    """A room with four boxes standing on its floor: at draft the contact refinement along their
+    feet runs as one solver step (seconds); a loose tolerance keeps the shooting before it short."""
+    build.box_room("Room", size=(4.0, 4.0, 3.0), material=build.material("Wall", base=(0.6, 0.5, 0.4)))
+    for i in range(4):
+        build.cube(f"Box{i}", (0.6 + 0.7 * i, 0.8, 0.25), 0.25, material=build.material(f"Box{i}", base=(0.3, 0.5, 0.7)))
+    build.light("Bulb", "POINT", location=(2.0, 2.0, 2.5), energy=300.0)
+    return rc.Settings.preset("draft", tolerance=0.05)
+
+
+def _poll(tick, job):
+    """One timer event of the modal Bake, as its main thread sees it: (done, CPU s, wall s)."""
+    c0, w0 = time.thread_time(), time.perf_counter()
+    done = tick()
+    job.fraction, job.message, job.eta   # what the modal reads for the progress bar and status text
+    return done, time.thread_time() - c0, time.perf_counter() - w0
+
+
+def test_the_solve_runs_beside_the_ui_and_gives_the_plain_solve(build):
+    settings = _contact_room(build)
+    job = bake.BakeJob(bpy.context.scene, target="VERTEX", settings=settings, background=True)
+    tick = operators.BakeTicker(job)
+    cpu, wall, mid_step, previews, t0 = [], [], 0, 0, time.perf_counter()
+    room = bpy.data.objects["Room"].data
+    while True:
+        done, c, w = _poll(tick, job)
+        cpu.append(c)
+        wall.append(w)
+        worker = job.solve_thread
+        mid_step += worker is not None and worker.in_step_for > LONG_STEP
+        previews += room.color_attributes.get("Radiosity") is not None and job.phase == "solve"
+        if done:
+            break
+        assert time.perf_counter() - t0 < 120
+        time.sleep(operators.STEP_SECONDS)   # Blender's timer: the UI's own time between events
+    report = job.finish()
+    assert not report.cancelled
+    assert job.solver.stage_seconds["refinement"] > 1.0, job.solver.stage_seconds   # the long step
+    assert mid_step >= 5, "the main thread was not polled while the worker was inside the refinement"
+    assert max(cpu) < POLL_CPU, f"a poll took {max(cpu):.3f} s of the main thread's CPU"
+    assert max(wall) < LONGEST, f"a poll took {max(wall):.3f} s"
+    assert previews > 0   # the live preview reached the mesh while solving
+    # the same solve as stepping the core on one thread, to the bit
+    plain = rc.Solver(job.extraction.scene, settings)
+    while not plain.step(0.03):
+        pass
+    expected = plain.result()
+    assert report.stats["shots"] == plain.shots
+    assert np.array_equal(job.result.face_radiance, expected.face_radiance)
+    assert np.array_equal(job.result.face_radiance_back, expected.face_radiance_back)
+
+
+def test_esc_inside_a_long_solver_step_ends_after_it(build):
+    settings = _contact_room(build)
+    job = bake.BakeJob(bpy.context.scene, target="VERTEX", settings=settings, background=True)
+    tick = operators.BakeTicker(job)
+    t0 = time.perf_counter()
+
+    while job.solve_thread is None or job.solve_thread.in_step_for < LONG_STEP:   # the refinement
+        assert not tick(), "the solve ended before its long step"
+        assert time.perf_counter() - t0 < 120
+        time.sleep(0.01)
+    worker, t_cancel = job.solve_thread, time.perf_counter()
+    job.cancel()   # what Esc does
+    steps = worker.steps
+    cpu, stopping_polls, done = [], 0, False
+    while not done:
+        if job.stopping:
+            assert "cancelling" in job.message
+            stopping_polls += 1
+        done, c, _w = _poll(tick, job)
+        cpu.append(c)
+        assert time.perf_counter() - t0 < 120
+        time.sleep(operators.STEP_SECONDS)
+    waited = time.perf_counter() - t_cancel
+    assert worker.steps <= steps + 1, "the worker went on stepping after Esc"
+    assert not job.stopping and max(cpu) < POLL_CPU
+    # the rest of the refinement, no more: the step that was running when Esc came
+    assert waited < job.solver.stage_seconds.get("refinement", 0.0) + 1.0
+    if waited > 0.3:
+        assert stopping_polls > 0, "the UI was not polled while the worker finished its step"
+    report = job.finish()
+    assert report.cancelled and report.ok
+    assert report.stats["shots"] > 0
+    assert "Radiosity" in bpy.data.objects["Room"].data.color_attributes   # the partial result is kept
