@@ -17,6 +17,7 @@ An emission-only scene converges in a few samples (only the pixel filter's edges
 import argparse
 import json
 import os
+import shutil
 import sys
 import tempfile
 import time
@@ -44,12 +45,19 @@ def main(argv=None):
     out = a.out or os.path.join(ROOT, "docs", "images", f"{a.scene}_lightmaps.png")
 
     import addon
-    from addon import bake, export, lightmap_bake
     addon.register()
     bpy.ops.wm.open_mainfile(filepath=os.path.join(ROOT, "blend_scenes", a.scene + ".blend"),
                              load_ui=False, use_scripts=False)
     scene = bpy.context.scene
     work = tempfile.mkdtemp(prefix="readme_picture_")
+    try:
+        return _make(a, out, work, scene)
+    finally:
+        shutil.rmtree(work, ignore_errors=True)
+
+
+def _make(a, out, work, scene):
+    from addon import bake, export, lightmap_bake
     t0 = time.perf_counter()
     report = bake.run_bake(scene, quality=a.quality, target="LIGHTMAP", lightmap_dir=os.path.join(work, "lightmaps"),
                            texel_density=a.texel_density)
