@@ -12,6 +12,7 @@ import pytest
 bpy = pytest.importorskip("bpy")
 
 from addon import bake, lightmap_bake as lmb, operators, rc  # noqa: E402
+from addon.solve_worker import SolveWorker  # noqa: E402
 
 STEP = 0.03          # operators.STEP_SECONDS
 LONGEST = 0.5        # a step's wall time on a loaded 2-core machine; about 0.1 s when quiet
@@ -206,3 +207,18 @@ def test_esc_inside_a_long_solver_step_ends_after_it(build):
     assert report.cancelled and report.ok
     assert report.stats["shots"] > 0
     assert "Radiosity" in bpy.data.objects["Room"].data.color_attributes   # the partial result is kept
+
+
+def test_an_error_in_the_solve_thread_is_raised_on_the_main_thread(build):
+    settings = _contact_room(build)
+    job = bake.BakeJob(bpy.context.scene, target="VERTEX", settings=settings)   # its solver, not stepped
+
+    def failing_preview(solver):   # a real error of the core, between two steps
+        return solver.result().radiance_at([[np.nan, 0.0, 0.0]], [0])
+
+    worker = SolveWorker(job.solver, preview=failing_preview, final=lambda solver: "the final result")
+    worker.request_preview()
+    assert worker.join(60.0), "the worker went on after its preview failed"
+    with pytest.raises(rc.RadiosityError, match="finite"):
+        worker.poll()
+    assert worker.steps >= 1 and worker.final_value is None and not job.solver.done
