@@ -200,6 +200,12 @@ class BakeJob:
         return False
 
     @property
+    def _set_up(self):
+        # the solver exists and its setup thread is over (that thread sets self.solver before it
+        # ends: until step() has seen it end, the solver is not the main thread's to read)
+        return self.solver is not None and self._setup_thread is None
+
+    @property
     def writes_attributes(self):
         return self.target in ("VERTEX", "BOTH")
 
@@ -320,7 +326,7 @@ class BakeJob:
         tolerance, or the time budget), then the lightmap phase's, each weighted by its estimated time."""
         if self.done:
             return 1.0
-        if self.solver is None:
+        if not self._set_up:
             return 0.0
         solve_share = self._solve_share()
         if self._lightmap_steps is not None:
@@ -349,7 +355,7 @@ class BakeJob:
 
     @property
     def eta(self):
-        if self.solver is None:
+        if not self._set_up:
             return getattr(self._setup_stage, "eta", None)
         if self._lightmap_steps is not None:
             f, spent = self._lm_fraction, time.perf_counter() - self._lm_t0
@@ -366,13 +372,13 @@ class BakeJob:
         """'setup', 'solve', 'lightmaps' or 'done': what the progress bar is following."""
         if self.done:
             return "done"
-        if self.solver is None:
+        if not self._set_up:
             return "setup"
         return "lightmaps" if self._lightmap_steps is not None else "solve"
 
     @property
     def message(self):
-        if self.solver is None:
+        if not self._set_up:
             return setup_message(self._setup_stage)
         if self._lightmap_steps is not None:
             return f"Radiosity lightmaps: {self._lm_phase}, {self._lm_fraction:.0%}{report.eta_text(self.eta)}"
@@ -389,7 +395,7 @@ class BakeJob:
     def preview(self):
         """Write the current partial solution to the attributes (the viewport shows it); nothing for
         a lightmap-only bake (it writes no attributes)."""
-        if not self.writes_attributes or self.solver is None or self._lightmap_steps is not None or self.done:
+        if not self.writes_attributes or not self._set_up or self._lightmap_steps is not None or self.done:
             return
         if self._worker is not None:   # the thread evaluates it between its steps; written here
             values = self._worker.take_preview()
