@@ -222,3 +222,21 @@ def test_an_error_in_the_solve_thread_is_raised_on_the_main_thread(build):
     with pytest.raises(rc.RadiosityError, match="finite"):
         worker.poll()
     assert worker.steps >= 1 and worker.final_value is None and not job.solver.done
+
+
+def test_nothing_reads_the_solver_before_step_has_seen_its_setup_end(build):
+    # the setup thread sets job.solver before it ends: a preview, progress or message then must
+    # not evaluate the solution on the main thread (step() starts the solve's thread first)
+    settings = _contact_room(build)
+    job = bake.BakeJob(bpy.context.scene, target="VERTEX", settings=settings, background=True)
+    t0 = time.perf_counter()
+    while job.solver is None:
+        assert time.perf_counter() - t0 < 60
+        time.sleep(0.001)
+    job.preview()
+    assert job.phase == "setup" and job.fraction == 0.0 and job.solve_thread is None
+    assert "Radiosity" not in bpy.data.objects["Room"].data.color_attributes
+    job.cancel()
+    while not job.step(STEP):
+        assert time.perf_counter() - t0 < 120
+    assert job.finish().cancelled
