@@ -138,6 +138,12 @@ class RADIOSITY_OT_bake(bpy.types.Operator):
             return self._end(context)
         return {"RUNNING_MODAL"}
 
+    def cancel(self, context):
+        # Blender ends the operator itself (another file opened, the window closed): the solve's
+        # thread must not go on solving a scene nobody waits for
+        if self._job is not None:
+            self._job.cancel()
+
     def _end(self, context, quiet=False):
         wm = context.window_manager
         if self._timer is not None:
