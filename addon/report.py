@@ -221,7 +221,7 @@ def _effect_cost(effect, on, stats):
     if effect == "refinement" and on:
         return f"{_count(stats.get('refined_patches'))} patches refined, {stage.get('refinement', 0.0):.2f} s"
     if effect == "final_gather" and on:
-        return f"gathered in {stage.get('gather', 0.0):.2f} s"
+        return "rays at every corner and texel instead of interpolation"
     return ""
 
 

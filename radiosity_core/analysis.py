@@ -85,19 +85,20 @@ GATHER_SHARE = 0.02   # share of the area in patches of several faces above whic
 
 
 def _final_gather(d, settings):
-    """A final gather of each element's indirect light (gather.py) where patches are clusters of
-    small faces: there what an element received while shooting is a count of few pixels. On faces
-    gridded into patches the shot light is as good, and the gather's own coarse hemi-cube would only
-    add its aliasing (docs/method.md)."""
+    """A final gather of the indirect light at each output point (gather.py) where patches are
+    clusters of small faces: there what an element received while shooting is a count of few pixels.
+    On faces gridded into patches the shot light is as good, and the gather's coarse hemi-cube would
+    only add its aliasing (docs/method.md)."""
     R = settings.gather_resolution
     if not R:
-        return False, "Settings.gather_resolution = 0: elements keep the light shot at them"
+        return False, "Settings.gather_resolution = 0: the indirect light is interpolated between elements"
     multi = d.p_multi if d.p_multi is not None else np.zeros(len(d.p_area), bool)
     share = float(d.p_area[multi].sum() / max(d.p_area.sum(), 1e-300))
     if share < GATHER_SHARE:
-        return False, "every patch is a grid on one face: the light shot at the elements needs no second gather"
+        return False, "every patch is a grid on one face: the indirect light is interpolated between elements"
     return True, (f"{int(multi.sum()):,} of {len(d.p_area):,} patches are clusters of small faces ({share:.0%} of the "
-                  f"area): each element's indirect light is gathered again after convergence ({R} x {R} hemi-cube)")
+                  f"area): the indirect light at each output point is gathered from the elements it sees "
+                  f"({R} x {R} hemi-cube, {3 * R * R} rays per point)")
 
 
 def analyze_model(model, settings):

@@ -314,12 +314,10 @@ def _tables(d, nfaces):
     return t
 
 
-def _inverse_bilinear(Q, p, start=None, steps=8):
-    """(u, v) of points p in bilinear quads Q by Newton's method, from (0.5, 0.5) or `start` (the
-    parallelogram's answer, exact for the grid cells of a planar parallelogram, is two steps from
-    any other's)."""
-    u, v = (np.full(len(p), 0.5), np.full(len(p), 0.5)) if start is None else (start[0].copy(), start[1].copy())
-    for _ in range(steps):
+def _inverse_bilinear(Q, p):
+    u = np.full(len(p), 0.5)
+    v = np.full(len(p), 0.5)
+    for _ in range(8):
         P = ((1 - u) * (1 - v))[:, None] * Q[:, 0] + (u * (1 - v))[:, None] * Q[:, 1] \
             + (u * v)[:, None] * Q[:, 2] + ((1 - u) * v)[:, None] * Q[:, 3]
         du = (1 - v)[:, None] * (Q[:, 1] - Q[:, 0]) + v[:, None] * (Q[:, 2] - Q[:, 3])
@@ -345,13 +343,13 @@ def _barycentric(T, p):
 
 def element_weights(d, e, p):
     """Corner weights (n,4), in each element's own corner order, of points p lying on elements e:
-    what CornerValues.interpolate takes, for points already known to lie on their element (a ray's
-    hit), without locate's search over the face's pieces."""
+    what CornerValues.interpolate takes, for points known to lie on their element (a ray's hit),
+    without locate's search over the face's pieces."""
     Q = d.e_verts[e]
     quad = d.e_nv[e] == 4
     w = np.zeros((len(e), 4))
     if quad.any():
-        u, v = _inverse_bilinear(Q[quad], p[quad], start=_barycentric(Q[quad][:, [0, 1, 3]], p[quad]), steps=2)
+        u, v = _inverse_bilinear(Q[quad], p[quad])
         u, v = np.clip(u, 0, 1), np.clip(v, 0, 1)
         w[quad] = np.stack([(1 - u) * (1 - v), u * (1 - v), u * v, (1 - u) * v], axis=1)
     tri = ~quad

@@ -282,9 +282,15 @@ class _PieceDims:
         return int((per * self.sides).sum())
 
 
+MIN_BUDGET_M = 2   # elements per patch side the budget keeps before it grows patches
+
+
 def _within_budget(records, max_elements, warnings):
-    """Fewer elements if the scene would exceed max_elements: first fewer per patch (the patches,
-    which cost the shooting, are max_patches' to bound), then, at one per patch, larger patches."""
+    """Fewer elements if the scene would exceed max_elements: first fewer per patch, down to
+    MIN_BUDGET_M x MIN_BUDGET_M (the patches, which cost the shooting, are max_patches' to bound),
+    then larger patches. Not down to one per patch: where tiny pieces set the count, one element per
+    patch leaves the patches barely larger and the count barely lower, at a worse answer
+    (docs/scale.md)."""
     dims = _PieceDims(records)
     n = dims.count()
     # a piece is at least one element whatever the size: the budget can only take what lies above that
@@ -293,7 +299,7 @@ def _within_budget(records, max_elements, warnings):
     if n <= target:
         return
     m0 = dims.m
-    for m in range(int(m0.max()) - 1, 0, -1):
+    for m in range(int(m0.max()) - 1, MIN_BUDGET_M - 1, -1):
         dims.m = np.minimum(m0, m)
         if dims.count() <= target:
             for r in records:
@@ -301,16 +307,18 @@ def _within_budget(records, max_elements, warnings):
             warnings.append(f"{n:,} elements would exceed max_elements ({max_elements:,}): at most {m} x {m} "
                             f"elements per patch")
             return
+    m = min(int(m0.max()), MIN_BUDGET_M)
+    dims.m = np.minimum(m0, m)
     f = float(np.sqrt(dims.count() / target))
     for _ in range(8):   # the counts round up per polygon: grow until the grids fit
         if dims.count(f) <= target:
             break
         f *= 1.25
     for r in records:
-        r["m"] = 1
+        r["m"] = min(r["m"], m)
         r["s_patch"] *= f
-    warnings.append(f"{n:,} elements would exceed max_elements ({max_elements:,}): one element per patch, "
-                    f"patches made {f:.2f}x larger")
+    warnings.append(f"{n:,} elements would exceed max_elements ({max_elements:,}): at most {m} x {m} elements "
+                    f"per patch, patches made {f:.2f}x larger")
 
 
 def _patch_floor(records, max_patches):

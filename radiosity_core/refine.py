@@ -192,7 +192,6 @@ def _refine_once(solver, scene, backend, by_light=True, at_contacts=False):
     emit_flux = np.pi * m1.emit[:, :nb] * area1[:, None]
     solver.model, solver.ff, solver.area = m1, ff1, area1
     solver.received_direct, solver.received = rec_dir, received
-    solver.sky_received = sky1
     solver.direct = rho * rec_dir
     solver.total = emit_flux + rho * received + tail1
     solver.emit_flux = emit_flux

@@ -7,7 +7,7 @@ import time
 
 import numpy as np
 
-from . import estimate, lights
+from . import estimate, gather, lights
 from .errors import RadiosityError
 from .formfactors import per_band
 from .interpolation import CornerValues, locate
@@ -31,14 +31,6 @@ class Result:
                                                / np.maximum(area, 1e-300)[:, None], 0.0)
             self._indirect_irradiance = np.where(area[:, None] > 0, wide(solver.received - solver.received_direct)
                                                  / np.maximum(area, 1e-300)[:, None], 0.0)
-        if solver.gathered is not None:
-            # the final gather's indirect light replaces what each element received while shooting
-            with np.errstate(invalid="ignore", divide="ignore"):
-                E_sky = np.where(area[:, None] > 0, wide(solver.sky_received) / np.maximum(area, 1e-300)[:, None], 0.0)
-            self._indirect_irradiance = np.where(area[:, None] > 0, np.pi * solver.gathered + E_sky, 0.0)
-            self.element_irradiance = self._indirect_irradiance + np.where(
-                area[:, None] > 0, wide(solver.received_direct) / np.maximum(area, 1e-300)[:, None], 0.0)
-            L = Ld + emit + m.rho * self._indirect_irradiance / np.pi
         self.element_radiance = L
         self._indirect = L - Ld - emit
         F = m.face_count
@@ -77,6 +69,7 @@ class Result:
         self.stats["estimate_ratio"] = el / solver.estimated_seconds if solver.estimated_seconds > 0 else None
         self.stats["plan"] = dict(solver.plan.needs)
         self._corners = {}
+        self._seen = None
 
     def _face_average(self, L, side, F):
         d = self._model.disc
@@ -136,11 +129,15 @@ class Result:
         # shadow rays on that wall and find itself in shadow
         p = p + 1e-4 * (d.e_centroid[e] - p)
         off = m.eps[e, None] * normal
-        source = self._indirect_irradiance if quantity == "irradiance" else self._indirect
-        corners = self._corners.get(quantity == "irradiance")
-        if corners is None:
-            corners = self._corners[quantity == "irradiance"] = CornerValues(d, self.element_area, source)
-        indirect = corners.interpolate(e, weights[ok])
+        if self.plan.needs.get("final_gather"):
+            E_in = gather.incident_radiance(m, self._seen_radiance(), p, normal, off, solver.settings.gather_resolution)
+            indirect = np.pi * E_in if quantity == "irradiance" else m.rho[e] * E_in
+        else:
+            source = self._indirect_irradiance if quantity == "irradiance" else self._indirect
+            corners = self._corners.get(quantity == "irradiance")
+            if corners is None:
+                corners = self._corners[quantity == "irradiance"] = CornerValues(d, self.element_area, source)
+            indirect = corners.interpolate(e, weights[ok])
         if quantity == "radiance":
             L = m.emit[e] * (self.element_area[e, None] > 0) + indirect \
                 + m.rho[e] * self._direct_at(p, normal, off, shadow_samples)
@@ -155,6 +152,18 @@ class Result:
         out[ok] = L
         visible[ok] = vis
         return out, visible
+
+    def _seen_radiance(self):
+        """CornerValues of what each element shows a gathering point: its outgoing radiance, less the
+        emission of emitters whose direct light _direct_at evaluates exactly at the point."""
+        if self._seen is None:
+            d = self._model.disc
+            seen = self.element_radiance.copy()
+            if self._solver.exact_emitters:
+                exact = np.isin(d.e_patch, np.fromiter(self._solver.exact_emitters, np.int64))
+                seen[exact] -= self._model.emit[exact]
+            self._seen = CornerValues(d, self.element_area, np.maximum(seen, 0.0))
+        return self._seen
 
     def _direct_at(self, p, n, off, shadow_samples=None):
         """Direct radiance factor at points: sum over exact emitter patches of L_e x F, plus the

@@ -42,7 +42,7 @@ class Settings:
     sky_resolution: int = 16             # hemi-cube pixels across for each element's view of the sky
                                          # (8 left the floor under a skylight 20 % dark: too few
                                          # pixels fall in a small window)
-    gather_resolution: int = 8           # hemi-cube pixels across for the final gather of indirect light
+    gather_resolution: int = 12          # hemi-cube pixels across for the final gather of indirect light
                                          # at each output point (gather.py); 0: interpolate it between
                                          # elements instead
     contact_max_faces: int = 20_000      # cut faces along contact lines up to this many faces
@@ -69,6 +69,8 @@ class Settings:
                 raise RadiosityError(f"{name} {v} must be an even number >= 4")
         if self.gather_resolution and (self.gather_resolution < 4 or self.gather_resolution % 2):
             raise RadiosityError(f"gather_resolution {self.gather_resolution} must be 0 or an even number >= 4")
+        if "final_gather" in self.force and not self.gather_resolution:
+            raise RadiosityError("force={'final_gather'} needs gather_resolution > 0")
         if not (0 < self.patch_fraction <= 1):
             raise RadiosityError(f"patch_fraction {self.patch_fraction} must lie in (0, 1]")
         if self.elements_per_patch < 1:
@@ -98,13 +100,13 @@ PRESETS = {
     # 2.3 s; the furnished interior 2.93 -> 2.54 % for 1.2x the time)
     "draft": dict(patch_fraction=1 / 5, elements_per_patch=2, hemicube_resolution=32,
                   tolerance=2e-3, shadow_samples=4, direct_shadow_samples=16, sky_resolution=12,
-                  contact_refine=1, max_patches=2_000, gather_resolution=6),
+                  contact_refine=1, max_patches=2_000, gather_resolution=8),
     "medium": dict(),
     "high": dict(patch_fraction=1 / 12, elements_per_patch=3, hemicube_resolution=96,
                  tolerance=2e-4, shadow_samples=9, direct_shadow_samples=144, coarse_below=0.02,
-                 sky_resolution=24, max_patches=20_000, gather_resolution=12),
+                 sky_resolution=24, max_patches=20_000, gather_resolution=16),
     "reference": dict(patch_fraction=1 / 16, elements_per_patch=4, hemicube_resolution=128,
                       tolerance=2e-5, shadow_samples=16, direct_shadow_samples=256, coarse_below=0.0,
                       direct_pair_budget=40_000_000, sky_resolution=32, max_patches=40_000,
-                      gather_resolution=16),
+                      gather_resolution=24),
 }

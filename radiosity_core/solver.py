@@ -12,7 +12,7 @@ from collections import OrderedDict
 
 import numpy as np
 
-from . import estimate, gather, lights
+from . import estimate, lights
 from .formfactors import FormFactors, per_band
 from .analysis import analyze_model
 from .model import Model
@@ -56,8 +56,6 @@ class Solver:
         self.direct = np.zeros((E, nb))      # reflected flux that came straight from emitters and lights
         self.received = np.zeros((E, nb))    # incident flux (irradiance x area), all of it
         self.received_direct = np.zeros((E, nb))
-        self.sky_received = np.zeros((E, nb))     # incident flux from the sky (part of `received`)
-        self.gathered = None                      # (E,3) the final gather's incident radiance, once done
         self.shot_indirect = np.zeros((P, nb))   # reflected flux each patch has shot (for refinement)
         # ... and each element, where near receivers see elements (refinement gathers from them)
         self.shot_elements = np.zeros((E, nb)) if s.near_elements else None
@@ -221,7 +219,6 @@ class Solver:
             sky_flux = E_sky[:, :self.bands] * self.area[alive, None]
             self.emitted += sky_flux.sum(axis=0)
             self._receive(alive, sky_flux, direct=False)   # sky light is smooth: interpolated, not re-evaluated
-            self.sky_received[alive] += sky_flux
         flux = E_irr[:, :self.bands] * self.area[alive, None]
         if np.any(flux > 0):
             self.emitted += flux.sum(axis=0)
@@ -398,14 +395,6 @@ class Solver:
                 if self._stage_lights():
                     self.stage = "emitters"
                 self.stage_seconds["lights"] += time.perf_counter() - t1
-            elif self.stage == "gather":
-                t1 = time.perf_counter()
-                if self._gather.step():
-                    self.gathered = self._gather.value
-                    self.done = True
-                self.stage_seconds["gather"] = self.stage_seconds.get("gather", 0.0) + time.perf_counter() - t1
-                if self.done:
-                    break
             elif self.stage == "emitters":
                 t1 = time.perf_counter()
                 if self._emitter_queue:
@@ -420,10 +409,6 @@ class Solver:
                         # refinement of the converged solution (its passes), then finish
                         self.refined_patches = refine(self, self.scene, self.backend)
                         self.stage_seconds["refinement"] = time.perf_counter() - t1
-                        continue
-                    if self.plan.needs["final_gather"] and not self.cancelled:
-                        self.stage = "gather"
-                        self._gather = gather.ElementGather(self)
                         continue
                     self.done = True
                     break
@@ -452,8 +437,6 @@ class Solver:
                 dt, dl = el - r0[0], np.log(max(r0[1], 1e-300)) - np.log(r)
                 if dl > 1e-6 and dt > 0:
                     eta = max(0.0, dt / dl * (np.log(r) - np.log(self.settings.tolerance)))
-        if self.stage == "gather":
-            eta = self._gather.eta()
         return Progress(self.shots, r, el, self.stage, eta)
 
     def cancel(self):

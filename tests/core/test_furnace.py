@@ -43,6 +43,23 @@ def test_uniform_furnace(rho, force):
     # elements too, a little looser: each element's own received factor is not area-averaged
     # (measured <= 0.34 % at rho 0.5 and <= 0.73 % at rho 0.9)
     np.testing.assert_allclose(res.element_radiance, expect, rtol=2 * tol(rho) + 2e-3)
+    # and at points, which the final gather evaluates from the elements they see (the hemi-cube's
+    # weights sum to 1, so a uniform room gathers its own radiance)
+    pts, fc = _points_on_faces(s)
+    np.testing.assert_allclose(res.radiance_at(pts, fc), expect, rtol=2 * tol(rho) + 2e-3)
+
+
+def _points_on_faces(s):
+    """Nine points inside every face of the room, each with its face."""
+    pts, fc = [], []
+    for mesh in s.meshes:
+        for i, poly in enumerate(mesh.polygons):
+            Q = mesh.vertices[poly]
+            for u in (0.2, 0.5, 0.8):
+                for v in (0.2, 0.5, 0.8):
+                    pts.append((1 - u) * (1 - v) * Q[0] + u * (1 - v) * Q[1] + u * v * Q[2] + (1 - u) * v * Q[3])
+                    fc.append(mesh.first_face + i)
+    return np.array(pts), np.array(fc)
 
 
 @pytest.mark.parametrize("force", [pytest.param(frozenset(), id="default"),
