@@ -3,6 +3,11 @@ bake, the lightmap phase included, with a progress fraction, the phase's name an
 runs in a thread of its own while the main thread polls, even through a solver step of seconds; Esc
 during the solve ends it after that step, and Esc during the lightmaps keeps what was written and
 the report names what was not."""
+import os
+import signal
+import subprocess
+import sys
+import threading
 import time
 from pathlib import Path
 
@@ -240,3 +245,36 @@ def test_nothing_reads_the_solver_before_step_has_seen_its_setup_end(build):
     while not job.step(STEP):
         assert time.perf_counter() - t0 < 120
     assert job.finish().cancelled
+
+
+def test_ctrl_c_stops_the_batch_command_at_a_step(build, tmp_path):
+    """The batch command steps the solver on its own thread (no UI): Ctrl+C there asks it to stop,
+    seen between two steps, and the command ends with one error line and nothing saved."""
+    _contact_room(build)
+    src = tmp_path / "room.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(src), copy=True)
+    script = Path(sys.executable).with_name("radiosity-bake")
+    proc = subprocess.Popen([str(script), str(src), "--quality", "draft", "--target", "vertex"],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                            env={**os.environ, "PYTHONUNBUFFERED": "1"})
+    err = []
+    reader = threading.Thread(target=lambda: err.extend(iter(lambda: proc.stderr.read(1), b"")), daemon=True)
+    reader.start()
+    t0 = time.perf_counter()
+    try:
+        while b"shots" not in b"".join(err):   # the solve has begun
+            assert proc.poll() is None, b"".join(err).decode()[-2000:]
+            assert time.perf_counter() - t0 < 120
+            time.sleep(0.05)
+        proc.send_signal(signal.SIGINT)
+        t_int = time.perf_counter()
+        proc.wait(timeout=120)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    reader.join(10)
+    stderr = b"".join(err).decode("utf-8", "replace")
+    assert proc.returncode == 1 and "Traceback" not in stderr, stderr[-2000:]
+    assert stderr.rstrip().splitlines()[-1].endswith("radiosity-bake: error: cancelled: nothing saved"), repr(stderr[-600:])
+    assert time.perf_counter() - t_int < 30    # one step (the refinement at most), not the whole bake
+    assert not (tmp_path / "room_radiosity" / "room.blend").exists()
