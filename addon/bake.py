@@ -304,7 +304,7 @@ class BakeJob:
     # the solve's thread calls these between its steps and at its end: numpy only, no bpy data
     def _preview_values(self, solver):
         try:
-            return self.writer.values(solver.result())
+            return self.writer.values(solver.result(preview=True))
         except rc.RadiosityError as e:
             raise BakeError(f"The preview cannot be written: {e}") from None
 
@@ -404,7 +404,7 @@ class BakeJob:
             self._worker.request_preview()
             return
         try:
-            self.writer.write(self.solver.result())
+            self.writer.write(self.solver.result(preview=True))
         except rc.RadiosityError as e:
             raise BakeError(f"The preview cannot be written: {e}") from None
 

@@ -14,7 +14,9 @@ from .interpolation import CornerValues, locate
 
 
 class Result:
-    def __init__(self, solver):
+    def __init__(self, solver, preview=False):
+        """preview: interpolate the indirect light even where the plan gathers it (a live preview's
+        corners cost no rays; the final result's do)."""
         m, d = solver.model, solver.model.disc
         self._solver = solver
         wide = (lambda x: np.repeat(x, 3, axis=-1)) if solver.bands == 1 else (lambda x: x.copy())
@@ -63,6 +65,7 @@ class Result:
             "extrapolated_ratio": solver.extrapolated,
         }
         self.plan = solver.plan
+        self._gathers = bool(solver.plan.needs.get("final_gather")) and not preview
         # what the benchmark predicts for these settings, and how good the time estimate was
         self.stats["estimated_error"] = estimate.expected_error(solver.settings, solver.scene)
         self.stats["estimated_seconds"] = solver.estimated_seconds
@@ -129,7 +132,7 @@ class Result:
         # shadow rays on that wall and find itself in shadow
         p = p + 1e-4 * (d.e_centroid[e] - p)
         off = m.eps[e, None] * normal
-        if self.plan.needs.get("final_gather"):
+        if self._gathers:
             E_in = gather.incident_radiance(m, self._seen_radiance(), p, normal, off, solver.settings.gather_resolution)
             indirect = np.pi * E_in if quantity == "irradiance" else m.rho[e] * E_in
         else:

@@ -443,8 +443,9 @@ class Solver:
         self.cancelled = True
         self.done = True
 
-    def result(self):
-        return Result(self)
+    def result(self, preview=False):
+        """The solution so far; preview=True for a live preview (Result: no final gather)."""
+        return Result(self, preview)
 
 
 def solve(scene, settings=None, progress=None, backend="auto"):

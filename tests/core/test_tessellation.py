@@ -113,3 +113,22 @@ def test_final_gather_takes_the_tessellated_scene_to_the_quads_light(solves):
     def nrms(v):
         return np.sqrt(np.mean((v.sum(1) - v1.sum(1)) ** 2)) / v1.sum(1).mean()
     assert nrms(v8) < 0.8 * nrms(v_shot), (nrms(v8), nrms(v_shot))
+
+
+def test_a_preview_interpolates_where_the_result_gathers():
+    """A live preview (Solver.result(preview=True)) costs no gather rays: it is the interpolated
+    light, bit for bit what the same solve gives with the gather off."""
+    s, pts = scene(8), floor_points()
+    faces = _faces_at(s, pts)
+    solver = rc.Solver(s, rc.Settings.preset("draft"))
+    while not solver.step(1.0):
+        pass
+    gathered = solver.result().radiance_at(pts, faces)
+    rays = solver.model.caster.rays
+    preview = solver.result(preview=True).radiance_at(pts, faces)
+    assert solver.model.caster.rays - rays < 10 * len(pts)   # shadow and burial probes only: no gather
+    plain = rc.Solver(s, rc.Settings.preset("draft", gather_resolution=0))
+    while not plain.step(1.0):
+        pass
+    np.testing.assert_array_equal(preview, plain.result().radiance_at(pts, faces))
+    assert np.abs(gathered - preview).max() > 1e-3 * preview.max()
