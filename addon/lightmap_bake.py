@@ -1,5 +1,5 @@
 """Lightmaps on the Blender side: the `RadiosityUV` map, the EXR loaded as a linear image, and an
-optional, reversible preview material that shows the lightmap as emission.
+optional, reversible preview material that shows the lightmap (or the colour attribute) as emission.
 
 The unwrap, texel evaluation and files are radiosity_core's (unwrap, lightmap, imageio); this module
 only reads meshes and writes UV maps, images and preview materials. Objects share a few
@@ -15,7 +15,8 @@ properties so that re-baking replaces only its own data:
     which page a mesh's RadiosityUV points into);
   - preview materials tagged material["radiosity_preview"] = 1, assigned to the object's slots with
     object-level links; what the slots held before is stored on the object and restored by
-    disable_preview. The user's materials and node trees are never edited.
+    disable_preview. The user's materials and node trees are never edited. The preview shows the
+    lightmap or, on request, the `Radiosity` colour attribute (enable_preview's source).
 
 Typical use after a solve (see bake_objects):
     layout = unwrap_chunk(chunk, ob.data, texel_density=64)
@@ -342,7 +343,68 @@ def load_lightmap(path, page):
 
 
 # -- preview --------------------------------------------------------------------------------------
-def _preview_material(base, image, two_sided, object_name, dark_back=False):
+# Either result shown as emission on object-linked copies of the materials: the lightmap through
+# RadiosityUV, or the colour attribute through Color Attribute nodes that name it (so the preview
+# does not depend on which colour attribute is active, which stays the user's).
+PREVIEW_SOURCES = ("LIGHTMAP", "ATTRIBUTE")
+ATTR_FRONT, ATTR_BACK = "Radiosity", "RadiosityBack"   # writeback.FRONT / BACK (no import: one concept each)
+
+
+def _by_side(nt, front, back):
+    """`front` on front faces, `back` on back faces (a Backfacing mix)."""
+    geo = nt.nodes.new("ShaderNodeNewGeometry")
+    geo.location = (-450, 650)
+    mix = nt.nodes.new("ShaderNodeMix")
+    mix.data_type = "RGBA"
+    mix.location = (-200, 400)
+    nt.links.new(geo.outputs["Backfacing"], mix.inputs["Factor"])
+    a, b = [i for i in mix.inputs if i.type == "RGBA"][:2]
+    nt.links.new(front, a)
+    nt.links.new(back, b)
+    return next(o for o in mix.outputs if o.type == "RGBA")
+
+
+def _lightmap_colour(image, two_sided, dark_back):
+    def build(nt):
+        def lookup(uv_name, y):
+            uv = nt.nodes.new("ShaderNodeUVMap")
+            uv.uv_map = uv_name
+            uv.location = (-700, y)
+            tex = nt.nodes.new("ShaderNodeTexImage")
+            tex.image = image
+            tex.interpolation = "Linear"
+            tex.extension = "EXTEND"
+            tex.location = (-450, y)
+            nt.links.new(uv.outputs["UV"], tex.inputs["Vector"])
+            return tex.outputs["Color"]
+
+        colour = lookup(UV_NAME, 400)
+        if two_sided:
+            return _by_side(nt, colour, lookup(UV_BACK_NAME, 100))
+        if dark_back:
+            black = nt.nodes.new("ShaderNodeRGB")
+            black.outputs[0].default_value = (0.0, 0.0, 0.0, 1.0)
+            black.location = (-450, 100)
+            return _by_side(nt, colour, black.outputs[0])
+        return colour
+    return build
+
+
+def _attribute_colour(two_sided):
+    def build(nt):
+        def attribute(name, y):
+            node = nt.nodes.new("ShaderNodeVertexColor")
+            node.layer_name = name
+            node.location = (-450, y)
+            return node.outputs["Color"]
+
+        colour = attribute(ATTR_FRONT, 400)
+        return _by_side(nt, colour, attribute(ATTR_BACK, 100)) if two_sided else colour
+    return build
+
+
+def _preview_material(base, object_name, colour):
+    """A copy of `base` (or a new material) whose active output is emission of colour(node_tree)."""
     mat = base.copy() if base is not None else bpy.data.materials.new("Radiosity preview")
     mat.name = f"{base.name if base is not None else object_name}.radiosity_preview"
     mat[PREVIEW_TAG] = 1
@@ -355,58 +417,32 @@ def _preview_material(base, image, two_sided, object_name, dark_back=False):
     out = nt.nodes.new("ShaderNodeOutputMaterial")
     out.name = out.label = "Radiosity preview output"
     out.target = "ALL"
-
-    def lookup(uv_name, y):
-        uv = nt.nodes.new("ShaderNodeUVMap")
-        uv.uv_map = uv_name
-        uv.location = (-700, y)
-        tex = nt.nodes.new("ShaderNodeTexImage")
-        tex.image = image
-        tex.interpolation = "Linear"
-        tex.extension = "EXTEND"
-        tex.location = (-450, y)
-        nt.links.new(uv.outputs["UV"], tex.inputs["Vector"])
-        return tex.outputs["Color"]
-
-    colour = lookup(UV_NAME, 400)
-    if two_sided or dark_back:
-        if two_sided:
-            back = lookup(UV_BACK_NAME, 100)
-        else:
-            black = nt.nodes.new("ShaderNodeRGB")
-            black.outputs[0].default_value = (0.0, 0.0, 0.0, 1.0)
-            black.location = (-450, 100)
-            back = black.outputs[0]
-        geo = nt.nodes.new("ShaderNodeNewGeometry")
-        geo.location = (-450, 650)
-        mix = nt.nodes.new("ShaderNodeMix")
-        mix.data_type = "RGBA"
-        mix.location = (-200, 400)
-        nt.links.new(geo.outputs["Backfacing"], mix.inputs["Factor"])
-        a, b = [i for i in mix.inputs if i.type == "RGBA"][:2]
-        nt.links.new(colour, a)
-        nt.links.new(back, b)
-        colour = next(o for o in mix.outputs if o.type == "RGBA")
     em = nt.nodes.new("ShaderNodeEmission")
     em.location = (0, 400)
     em.inputs["Strength"].default_value = 1.0
-    nt.links.new(colour, em.inputs["Color"])
+    nt.links.new(colour(nt), em.inputs["Color"])
     nt.links.new(em.outputs["Emission"], out.inputs["Surface"])
     out.location = (250, 400)
     out.is_active_output = True
     return mat
 
 
-def enable_preview(ob, image):
-    """Show the lightmap on `ob` as emission (viewport and renders): each material slot gets a copy
-    of its material whose output is the lightmap on RadiosityUV, linked to the object (so other
-    objects sharing the mesh are not affected). The user's materials are untouched; what the slots
-    held is stored on the object for disable_preview. Calling it again refreshes the preview."""
+def enable_preview(ob, image=None, source="LIGHTMAP"):
+    """Show a baked result on `ob` as emission (viewport and renders): each material slot gets a
+    copy of its material whose output is the lightmap `image` on RadiosityUV (source "LIGHTMAP") or
+    the `Radiosity` colour attribute (source "ATTRIBUTE"; RadiosityBack on back faces where the
+    mesh has it), linked to the object (so other objects sharing the mesh are not affected). The
+    user's materials are untouched; what the slots held is stored on the object for
+    disable_preview. Calling it again refreshes the preview (or swaps its source)."""
+    if source not in PREVIEW_SOURCES:
+        raise ValueError(f"Unknown preview source {source!r}")
     if ob.get(PREVIEW_STATE) is not None:
         disable_preview(ob)
     mesh = ob.data
-    two_sided = mesh.uv_layers.get(UV_BACK_NAME) is not None
-    dark_back = bool(mesh.get(DARK_BACK_PROP))
+    if source == "LIGHTMAP":
+        colour = _lightmap_colour(image, mesh.uv_layers.get(UV_BACK_NAME) is not None, bool(mesh.get(DARK_BACK_PROP)))
+    else:
+        colour = _attribute_colour(mesh.color_attributes.get(ATTR_BACK) is not None)
     added = len(ob.material_slots) == 0
     if added:
         mesh.materials.append(None)
@@ -414,12 +450,42 @@ def enable_preview(ob, image):
     for slot in ob.material_slots:
         state.append({"link": slot.link,
                       "object_material": slot.material.name if slot.link == "OBJECT" and slot.material else ""})
-        base = slot.material
-        mat = _preview_material(base, image, two_sided, ob.name, dark_back)
+        mat = _preview_material(slot.material, ob.name, colour)
         slot.link = "OBJECT"
         slot.material = mat
-    ob[PREVIEW_STATE] = {"slots": state, "added_slot": int(added)}
+    ob[PREVIEW_STATE] = {"slots": state, "added_slot": int(added), "source": source}
     return len(state)
+
+
+def preview_source(ob):
+    """The source `ob` is previewing ("LIGHTMAP" / "ATTRIBUTE"), or None when it is not previewed."""
+    st = ob.get(PREVIEW_STATE)
+    return None if st is None else str(st.get("source", "LIGHTMAP"))
+
+
+def preview_scene(scene, source):
+    """Preview `source` on every mesh of `scene` that has it baked; an object previewing the other
+    source swaps. A baked object without this source (e.g. no `Radiosity` attribute after a
+    lightmap-only bake) is skipped, its preview of the other source ended. Returns (names of the
+    objects previewed, report lines about those skipped)."""
+    done, skipped = [], []
+    for ob in scene.objects:
+        if ob.type != "MESH" or ob.data is None or ob.data.library is not None:
+            continue
+        image = lightmap_image(ob.name) if ob.data.uv_layers.get(UV_NAME) is not None else None
+        has = {"LIGHTMAP": image is not None, "ATTRIBUTE": ob.data.color_attributes.get(ATTR_FRONT) is not None}
+        if has[source]:
+            enable_preview(ob, image, source)
+            done.append(ob.name)
+        elif any(has.values()) or ob.get(PREVIEW_STATE) is not None:
+            disable_preview(ob)
+            skipped.append(ob.name)
+    lines = []
+    if skipped:
+        what = "lightmap" if source == "LIGHTMAP" else "'Radiosity' colour attribute"
+        more = f" and {len(skipped) - 6} more" if len(skipped) > 6 else ""
+        lines.append(f"Not previewed, no baked {what}: {', '.join(repr(n) for n in skipped[:6])}{more}")
+    return done, lines
 
 
 def disable_preview(ob):

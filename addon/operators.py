@@ -196,7 +196,7 @@ class RADIOSITY_OT_advanced_from_preset(bpy.types.Operator):
 
 
 class RADIOSITY_OT_preview_enable(bpy.types.Operator):
-    """Show the baked lightmaps as emission on 'RadiosityUV', in the viewport and in renders (reversible: the materials are copies)"""
+    """Show the baked lighting as emission, in the viewport and in renders: the lightmaps on 'RadiosityUV' or the 'Radiosity' colour attribute, as the Preview Source says (reversible: the materials are copies)"""
     bl_idname = "radiosity.preview_enable"
     bl_label = "Preview Baked Lighting"
     bl_options = {"REGISTER", "UNDO"}
@@ -207,23 +207,25 @@ class RADIOSITY_OT_preview_enable(bpy.types.Operator):
 
     def execute(self, context):
         _object_mode(context)
-        n = 0
-        for ob in context.scene.objects:
-            if ob.type != "MESH" or ob.data is None or ob.data.uv_layers.get(lightmap_bake.UV_NAME) is None:
-                continue
-            image = lightmap_bake.lightmap_image(ob.name)
-            if image is not None:
-                lightmap_bake.enable_preview(ob, image)
-                n += 1
-        if not n:
-            self.report({"WARNING"}, "No baked lightmaps to preview: bake with target Lightmap or Both")
+        source = context.scene.radiosity.preview_source
+        done, lines = lightmap_bake.preview_scene(context.scene, source)
+        for line in lines:
+            self.report({"WARNING"}, line)
+        if not done:
+            hint = ("bake with target Lightmap or Both" if source == "LIGHTMAP"
+                    else "bake with target Colour Attribute or Both")
+            self.report({"WARNING"}, f"Nothing baked to preview from {_SOURCE_NAMES[source]}: {hint}, "
+                                     "or change the Preview Source")
             return {"CANCELLED"}
-        self.report({"INFO"}, f"Previewing the lightmaps of {n} objects")
+        self.report({"INFO"}, f"Previewing the {_SOURCE_NAMES[source]} of {len(done)} objects")
         return {"FINISHED"}
 
 
+_SOURCE_NAMES = {"LIGHTMAP": "lightmaps", "ATTRIBUTE": "'Radiosity' colour attribute"}
+
+
 class RADIOSITY_OT_preview_disable(bpy.types.Operator):
-    """Stop previewing the baked lightmaps: the objects get their own materials back"""
+    """Stop previewing the baked lighting: the objects get their own materials back"""
     bl_idname = "radiosity.preview_disable"
     bl_label = "End Lighting Preview"
     bl_options = {"REGISTER", "UNDO"}

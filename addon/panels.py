@@ -37,13 +37,15 @@ class RENDER_PT_radiosity(_PropertiesPanel, bpy.types.Panel):
         else:
             row.operator("radiosity.bake", icon="RENDER_STILL")
             row.operator("radiosity.clear", icon="TRASH", text="Clear")
+            row = layout.row(align=True)
             if any(ob.get(lightmap_bake.PREVIEW_STATE) is not None for ob in context.scene.objects):
-                layout.operator("radiosity.preview_disable", icon="HIDE_ON")
+                row.operator("radiosity.preview_disable", icon="HIDE_ON")
             else:
-                layout.operator("radiosity.preview_enable", icon="HIDE_OFF")
+                row.operator("radiosity.preview_enable", icon="HIDE_OFF")
+            row.prop(props, "preview_source", text="")   # switching it while previewing swaps the preview
         if props.is_baking:
             layout.label(text="Esc cancels and keeps the result so far")
-            layout.label(text="Viewport: Solid shading, Color 'Attribute' shows it live", icon="INFO")
+            layout.label(text="Viewport: Solid, Color 'Attribute' shows it live where Radiosity is active", icon="INFO")
 
 
 class RENDER_PT_radiosity_advanced(_PropertiesPanel, bpy.types.Panel):

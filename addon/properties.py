@@ -82,6 +82,25 @@ def _medium():
 _M = _medium()  # the default preset: the Advanced panel starts from its values
 
 
+PREVIEW_SOURCE_ITEMS = [
+    ("LIGHTMAP", "Lightmap", "The baked lightmaps on 'RadiosityUV'"),
+    ("ATTRIBUTE", "Colour Attribute", "The 'Radiosity' colour attribute (whichever colour attribute is active)"),
+]
+
+
+def _preview_default():
+    # what the default bake target writes; with Both, the lightmap (the finer of the two)
+    return "ATTRIBUTE" if defaults.TARGET == "VERTEX" else "LIGHTMAP"
+
+
+def _swap_preview(props, context):
+    # Changing the source while previewing shows the new one at once (the old copies go).
+    from . import lightmap_bake
+    scene = props.id_data
+    if any(ob.get(lightmap_bake.PREVIEW_STATE) is not None for ob in scene.objects):
+        lightmap_bake.preview_scene(scene, props.preview_source)
+
+
 class RadiositySceneSettings(bpy.types.PropertyGroup):
     quality: EnumProperty(name="Quality", items=QUALITY_ITEMS, default=defaults.QUALITY,
                           description="Quality preset")
@@ -144,6 +163,9 @@ class RadiositySceneSettings(bpy.types.PropertyGroup):
                                         description="Unwrap anew instead of reusing 'RadiosityUV' from an earlier bake")
 
     # The last bake's report, one line per entry, shown in the panel; and live progress while baking.
+    preview_source: EnumProperty(name="Preview Source", items=PREVIEW_SOURCE_ITEMS, default=_preview_default(),
+                                 update=_swap_preview,
+                                 description="What Preview Baked Lighting shows as emission on copies of the materials")
     last_report: StringProperty(name="Last Report", default="")
     is_baking: BoolProperty(default=False, options={"SKIP_SAVE"})
     progress: FloatProperty(default=0.0, min=0.0, max=1.0, subtype="FACTOR", options={"SKIP_SAVE"})

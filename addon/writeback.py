@@ -1,8 +1,10 @@
 """A core Result -> the `Radiosity` / `RadiosityBack` colour attributes on the original meshes.
 
-Only ever creates, rewrites and removes attributes it made itself. What it made is recorded on the
-mesh (a custom property), together with the active and default colour attribute it found, so that
-Clear removes exactly that and restores the rest.
+Only ever creates, rewrites and removes attributes it made itself, and leaves the active and default
+colour attributes as they were (a mesh without colour attributes gets Radiosity as both: Blender
+makes its first colour attribute active). What it made is recorded on the mesh (a custom property),
+together with the active and default colour attribute it found, so that Clear removes exactly that
+and restores the rest (bakes before this rule made Radiosity active).
 """
 import bpy
 import numpy as np
@@ -107,7 +109,8 @@ class Writer:
                 mesh.attributes.remove(mesh.attributes[BACK])  # ours, from an earlier two-sided bake
             mark = mesh[MARK]
             mark["written"] = ",".join(n for n in (FRONT, BACK) if mesh.attributes.get(n) is not None)
-            mesh.color_attributes.active_color_name = FRONT  # what the viewport's Attribute colour shows
+            # The active colour attribute stays the user's (Blender makes Radiosity active only on a
+            # mesh that had none); Preview Baked Lighting shows Radiosity by name.
             mesh.update()
         return len(self.targets)
 
