@@ -90,7 +90,8 @@ class BakeJob:
 
         # Preview materials show the lightmap as emission: the solver must see the user's materials.
         from . import lightmap_bake
-        self.previewed = [ob.name for ob in scene.objects if ob.get(lightmap_bake.PREVIEW_STATE) is not None]
+        self.previewed = {ob.name: lightmap_bake.preview_source(ob) for ob in scene.objects
+                          if ob.get(lightmap_bake.PREVIEW_STATE) is not None}   # name -> what it previews
         for name in self.previewed:
             lightmap_bake.disable_preview(bpy.data.objects[name])
         self.copies = []
@@ -217,13 +218,11 @@ class BakeJob:
 
     def _restore_previews(self):
         from . import lightmap_bake
-        for name in self.previewed:
+        for name, source in dict(self.previewed).items():
             ob = bpy.data.objects.get(name)
-            image = lightmap_bake.lightmap_image(name)
-            if ob is not None and image is not None and ob.data is not None \
-                    and ob.data.uv_layers.get(lightmap_bake.UV_NAME) is not None:
-                lightmap_bake.enable_preview(ob, image)
-        self.previewed = []
+            if ob is not None:
+                lightmap_bake.restore_preview(ob, source)
+        self.previewed = {}
 
     # -- stepping
     def step(self, seconds=0.03):

@@ -49,13 +49,16 @@ def _page_file(page):
 
 # -- previews off while exporting ---------------------------------------------------------------------
 _hidden_previews = []
+_hidden_sources = {}   # object name -> what its hidden preview showed (lmb.preview_source)
 
 
 def hide_previews(objects=None):
     """Take the lightmap previews off (all objects, or these); returns their names for show_previews."""
     names = []
     for ob in (bpy.data.objects if objects is None else objects):
-        if ob.get(lmb.PREVIEW_STATE) is not None and lmb.disable_preview(ob):
+        source = lmb.preview_source(ob)
+        if source is not None and lmb.disable_preview(ob):
+            _hidden_sources[ob.name] = source
             names.append(ob.name)
     if names and bpy.context.view_layer is not None:
         bpy.context.view_layer.update()   # the exporter reads the evaluated objects
@@ -65,9 +68,9 @@ def hide_previews(objects=None):
 def show_previews(names):
     for name in names:
         ob = bpy.data.objects.get(name)
-        image = lmb.lightmap_image(name) if ob is not None else None
-        if image is not None and ob.data.uv_layers.get(lmb.UV_NAME) is not None:
-            lmb.enable_preview(ob, image)
+        source = _hidden_sources.pop(name, "LIGHTMAP")
+        if ob is not None:
+            lmb.restore_preview(ob, source)
 
 
 def gltf_pre_export(export_settings):

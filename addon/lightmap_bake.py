@@ -463,6 +463,24 @@ def preview_source(ob):
     return None if st is None else str(st.get("source", "LIGHTMAP"))
 
 
+def restore_preview(ob, source="LIGHTMAP"):
+    """Preview `source` on `ob` again (after a bake or an export took it off), if `ob` still has
+    that result baked. True if it does."""
+    mesh = ob.data
+    if ob.type != "MESH" or mesh is None:
+        return False
+    if source == "ATTRIBUTE":
+        if mesh.color_attributes.get(ATTR_FRONT) is None:
+            return False
+        image = None
+    else:
+        image = lightmap_image(ob.name) if mesh.uv_layers.get(UV_NAME) is not None else None
+        if image is None:
+            return False
+    enable_preview(ob, image, source)
+    return True
+
+
 def preview_scene(scene, source):
     """Preview `source` on every mesh of `scene` that has it baked; an object previewing the other
     source swaps. A baked object without this source (e.g. no `Radiosity` attribute after a

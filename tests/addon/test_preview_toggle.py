@@ -137,3 +137,20 @@ def test_lightmap_only_bake_skips_the_attribute_preview(room, tmp_path):
     props.preview_source = "ATTRIBUTE"
     assert box.get(lmb.PREVIEW_STATE) is None and box.material_slots[0].material is red
     assert not [m for m in bpy.data.materials if m.get(lmb.PREVIEW_TAG)]
+
+
+def test_rebake_under_attribute_preview_keeps_that_preview(room, tmp_path):
+    _room_ob, box = room
+    red = bpy.data.materials["Red"]
+    props = bpy.context.scene.radiosity
+    props.preview_source = "ATTRIBUTE"
+    bake.run_bake(bpy.context.scene, target="BOTH", lightmap_dir=str(tmp_path))
+    assert bpy.ops.radiosity.preview_enable() == {"FINISHED"}
+    # the solver sees the user's materials, and the same preview is back afterwards
+    report = bake.run_bake(bpy.context.scene, target="BOTH", lightmap_dir=str(tmp_path))
+    assert report.ok, report.lines
+    assert lmb.preview_source(box) == "ATTRIBUTE"
+    assert emission_input(box.material_slots[0].material).type == "VERTEX_COLOR"
+    assert len([m for m in bpy.data.materials if m.get(lmb.PREVIEW_TAG)]) == 2
+    assert bpy.ops.radiosity.clear() == {"FINISHED"}     # Clear ends the preview too
+    assert box.get(lmb.PREVIEW_STATE) is None and box.material_slots[0].material is red
