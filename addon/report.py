@@ -238,8 +238,14 @@ def stat_lines(stats, quality, seconds):
         lines.append(f"Energy (band mean, W): emitted {e:.4g} = absorbed {a:.4g} + escaped {x:.4g} "
                      f"+ unsent {u:.4g} (balance {err:.1e})")
     if stats.get("estimated_error") is not None:
-        lines.append(f"Expected error for these settings: about {stats['estimated_error']:.1%} "
-                     "(on the Cornell box: a preset's measured error, else the study's fitted model)")
+        if (stats.get("plan") or {}).get("final_gather"):
+            # the Cornell box's figure says nothing of a scene of many small faces
+            lines.append(f"Expected error: these settings measure about {stats['estimated_error']:.1%} on the "
+                         "Cornell box, but this scene is made of many small faces, where they measure 13-14 % "
+                         "(a real 125k-triangle scene at draft and medium, docs/scale.md)")
+        else:
+            lines.append(f"Expected error for these settings: about {stats['estimated_error']:.1%} "
+                         "(on the Cornell box: a preset's measured error, else the study's fitted model)")
     est = stats.get("estimate_before")
     if est:
         lines.append(f"Time: estimated {est:.1f} s before the bake, took {seconds:.1f} s "

@@ -65,3 +65,33 @@ def test_the_status_bar_gets_one_summary_line(build, capfd):
     # the full list stays in Last Bake: the n lines after the header
     start = report_lines.index(header) + 1
     assert any("hidden under" in line for line in report_lines[start:start + n])
+
+
+def test_the_expected_error_is_not_the_cornell_boxs_on_a_scene_of_small_faces():
+    """A tessellated scene (the final gather on) is told the Cornell box's figure does not apply to
+    it; a scene of large faces keeps the preset's measured error."""
+    import numpy as np
+    import radiosity_core as rc
+    from addon import report
+
+    def room(k):
+        s = rc.Scene()
+        white = s.add_material(reflectance=(0.6,) * 3)
+        u = np.linspace(0, 4, k + 1)
+        x, y = np.meshgrid(u, u, indexing="ij")
+        floor = np.column_stack([x.ravel(), y.ravel(), np.zeros(x.size)])
+        idx = np.arange((k + 1) ** 2).reshape(k + 1, k + 1)
+        a, b, c, d = idx[:-1, :-1].ravel(), idx[1:, :-1].ravel(), idx[1:, 1:].ravel(), idx[:-1, 1:].ravel()
+        s.add_mesh(floor, np.concatenate([np.stack([a, b, c], 1), np.stack([a, c, d], 1)]), material=white)
+        s.add_mesh(floor + [0, 0, 3], np.concatenate([np.stack([a, c, b], 1), np.stack([a, d, c], 1)]), material=white)
+        s.add_point_light((2.0, 2.0, 1.5), power=(100.0,) * 3)
+        return s
+
+    def line(k):
+        res = rc.solve(room(k), rc.Settings.preset("draft"))
+        return res.plan.needs["final_gather"], [x for x in report.stat_lines(res.stats, "draft", 1.0)
+                                                if x.startswith("Expected error")]
+    fine, lines = line(24)
+    assert fine and len(lines) == 1 and "many small faces" in lines[0], lines
+    coarse, lines = line(1)
+    assert not coarse and len(lines) == 1 and "Cornell box: a preset's measured error" in lines[0], lines
