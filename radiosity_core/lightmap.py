@@ -20,6 +20,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .errors import RadiosityError
+from .stages import run
 
 _NEIGHBOURS = [(-1, 0), (1, 0), (0, -1), (0, 1), (-1, -1), (1, -1), (-1, 1), (1, 1)]
 STEP_SECONDS = 0.08   # the work between two yields of iter_bake (a UI redraws in between)
@@ -235,15 +236,6 @@ def _shift(a, dx, dy, fill):
 
 def _luminance(v):
     return v @ np.array([0.2126, 0.7152, 0.0722])
-
-
-def run(steps):
-    """Exhaust a generator of this module (iter_bake) and return its value."""
-    while True:
-        try:
-            next(steps)
-        except StopIteration as stop:
-            return stop.value
 
 
 def bake(result, uw, vertices, faces=None, side=+1, quantity="radiance", samples=3, adaptive=True,

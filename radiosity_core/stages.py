@@ -45,3 +45,12 @@ class Stages:
 
 
 QUIET = Stages()
+
+
+def run(steps):
+    """Exhaust a generator of steps (lightmap.iter_bake, unwrap.iter_unwrap, ...) and return its value."""
+    while True:
+        try:
+            next(steps)
+        except StopIteration as stop:
+            return stop.value

@@ -18,6 +18,7 @@ import numpy as np
 
 from . import atlas_process
 from .errors import RadiosityError
+from .stages import run
 from .polygon import is_convex, newell_normal, triangulate
 
 
@@ -166,15 +167,6 @@ def _generate(meshes, density, padding):
 
 
 POWER_SLACK = 0.15    # power_of_two: the density may drop this much to save a doubling of the image
-
-
-def run(steps):
-    """Exhaust one of this module's generators and return its value."""
-    while True:
-        try:
-            next(steps)
-        except StopIteration as stop:
-            return stop.value
 
 
 def _pow2(n):
