@@ -7,6 +7,7 @@ import pytest
 
 bpy = pytest.importorskip("bpy")
 
+from checker_texture import checker, image_material  # noqa: E402
 from addon import bake, extract  # noqa: E402
 
 DARK, LIGHT = np.array([0.1, 0.1, 0.1]), np.array([0.8, 0.6, 0.4])
@@ -16,21 +17,11 @@ UV_SHIFT = 0.013        # keeps every corner off a texel edge
 
 
 def _checker():
-    img = bpy.data.images.new("Checker", N_TEXELS, N_TEXELS, float_buffer=True)
-    y, x = np.mgrid[0:N_TEXELS, 0:N_TEXELS]
-    rgb = np.where(((x + y) % 2 == 0)[..., None], DARK, LIGHT)
-    img.pixels.foreach_set(np.concatenate([rgb, np.ones((N_TEXELS, N_TEXELS, 1))], axis=2).astype(np.float32).ravel())
-    return img, rgb
+    return checker(N_TEXELS, DARK, LIGHT)
 
 
 def _image_material(build, name, image):
-    mat = build.material(name)
-    tree = mat.node_tree
-    tex = tree.nodes.new("ShaderNodeTexImage")
-    tex.image, tex.interpolation = image, "Closest"
-    bsdf = next(n for n in tree.nodes if n.type == "BSDF_PRINCIPLED")
-    tree.links.new(tex.outputs["Color"], bsdf.inputs["Base Color"])
-    return mat, bsdf
+    return image_material(build, name, image)
 
 
 def _uv(ob, size=2.0):
