@@ -1,7 +1,7 @@
 """The solve on a thread of its own, so that Blender's main thread only polls and redraws.
 
-A single solver step can take seconds (a hemi-cube sweep over all patches, a refinement pass, the
-final result's evaluation where the plan gathers); numpy and Embree release the GIL in their heavy work, so the UI stays
+A single solver step can take seconds (a hemi-cube sweep over all patches, the final result's
+evaluation where the plan gathers); numpy and Embree release the GIL in their heavy work, so the UI stays
 live meanwhile. While the thread runs, only it touches the solver: between two steps it posts what
 the main thread may read (the progress, a preview's values when asked, and at the end the result),
 and the main thread never reads the solver's arrays, which a step may be resizing. bpy data is never

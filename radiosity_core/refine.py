@@ -27,14 +27,23 @@ the children of a refined element:
     was a poor integral across a shadow edge); the difference to the parent's share is light that
     entered the scene, so it is added to `emitted`, and what the children reflect of it beyond
     their parent's share is booked as absorbed (its further bounces, second order, are not shot)."""
+import threading
+
 import numpy as np
 
 from . import lights, near_field
+from .errors import Cancelled
 from .formfactors import FormFactors, per_band
 from .contact import LINE_TOL, on_segment
 from .interpolation import CornerValues, locate
 from .mesh import patch_sizes
 from .model import Model
+from .stages import Stages, run
+
+SKY_RAYS_PER_STEP = 2 ** 18   # sky rays one step of re-evaluating the children's light casts
+THREAD_POLL = 0.02       # seconds a step waits at a time for the finer model's setup
+# shares of a pass's time, for its progress: the finer model, then the gather (the rest: lights)
+MODEL_SHARE, GATHER_SHARE = 0.1, 0.8
 
 
 def indicator(d, area, interpolated, radiance):
@@ -81,14 +90,25 @@ def refine(solver, scene, backend, levels=None):
     varies fast in up to `levels` passes (default settings.refine_levels, when settings.refine > 0),
     the patches along contact lines in settings.contact_refine passes; elements of patches flagged in
     every pass get 2^passes x finer. Returns the number of patches refined (at least once)."""
+    return run(iter_refine(solver, scene, backend, levels))
+
+
+def iter_refine(solver, scene, backend, levels=None):
+    """refine() in steps: a generator that yields (the fraction of the refinement done, an estimate)
+    between bounded pieces of work and returns the number of patches refined. The solver changes only
+    at the end of each pass, all at once, so between two steps it is either as before the pass or as
+    after it (a cancelled refinement leaves a consistent solution, never half-refined arrays)."""
     s = solver.settings
     by_light = (s.refine_levels if levels is None else levels) if s.refine > 0 else 0
+    passes = max(by_light, s.contact_refine)
     refined = set()
-    for k in range(max(by_light, s.contact_refine)):
-        flagged = _refine_once(solver, scene, backend, k < by_light, k < s.contact_refine)
+    for k in range(passes):
+        flagged = yield from _iter_refine_once(solver, scene, backend, k < by_light, k < s.contact_refine,
+                                               lambda f, k=k: (k + f) / passes)
         if not flagged.size:
             break
         refined.update(flagged.tolist())
+        solver.refined_patches = len(refined)
     return len(refined)
 
 
@@ -106,28 +126,71 @@ def _flagged(solver, by_light, at_contacts):
     return np.unique(d0.e_patch[flags])
 
 
-def _refine_once(solver, scene, backend, by_light=True, at_contacts=False):
-    s = solver.settings
-    m0, d0 = solver.model, solver.model.disc
-    flagged = _flagged(solver, by_light, at_contacts)
-    if flagged.size == 0:
-        return flagged
-    pm = patch_sizes(d0)
-    pm[flagged] *= 2
-    m1 = Model(scene, s, backend, patch_m=pm)
+def _on_thread(work):
+    """Run work() on a thread of its own, yielding while it runs (the finer model's setup is one
+    call of seconds on a large scene); returns its value or raises its exception."""
+    box = {}
+
+    def target():
+        try:
+            box["value"] = work()
+        except BaseException as e:  # noqa: BLE001  (raised again in the generator)
+            box["error"] = e
+
+    t = threading.Thread(target=target, name="radiosity-refine-setup", daemon=True)
+    t.start()
+    while t.is_alive():
+        yield
+        t.join(THREAD_POLL)
+    if "error" in box:
+        raise box["error"]
+    return box["value"]
+
+
+def _finer_model(solver, scene, backend, pm):
+    """The model with patch sizes pm (None where the pass must stop), its buried points and form
+    factors: (m1, ff1). Runs off the solver's thread: it reads the solver's settings and model only."""
+    s, m0, d0 = solver.settings, solver.model, solver.model.disc
+    # a cancel stops it at its next stage report (the pass is dropped either way)
+    stages = Stages(lambda p: not solver.cancelled)
+    m1 = Model(scene, s, backend, patch_m=pm, stages=stages)
     # what was said about the scene (by the mesher, the solver) stays said: the finer model would
     # repeat only the mesher's part
     m1.warnings, m1.occlusion = m0.warnings, m0.occlusion
     d1 = m1.disc
     if len(d1.p_area) != len(d0.p_area):
-        return flagged[:0]   # the patch structure must not change (it never does: only elements subdivide)
+        return None   # the patch structure must not change (it never does: only elements subdivide)
     if len(d1.e_area) > s.max_elements:
         m0.warnings.append(f"refinement stopped: {len(d1.e_area):,} elements would exceed max_elements "
                            f"({s.max_elements:,}); {len(d0.e_area):,} kept")
-        return flagged[:0]
+        return None
     if solver.occlusion:
-        m1.classify_buried()
-    ff1 = FormFactors(m1)
+        m1.classify_buried(stages=stages)
+    return m1, FormFactors(m1)
+
+
+def _iter_refine_once(solver, scene, backend, by_light=True, at_contacts=False, overall=lambda f: f):
+    """One pass, in steps (yields overall(fraction of the pass done)); returns the patches refined.
+    Everything is computed aside and given to the solver in one piece at the end."""
+    s = solver.settings
+    m0, d0 = solver.model, solver.model.disc
+    flagged = _flagged(solver, by_light, at_contacts)
+    if flagged.size == 0:
+        return flagged
+    yield overall(0.0)
+    pm = patch_sizes(d0)
+    pm[flagged] *= 2
+    try:
+        finer = yield from _on_thread(lambda: _finer_model(solver, scene, backend, pm))
+    except Cancelled:
+        if solver.cancelled:
+            return flagged[:0]
+        raise
+    if finer is None:
+        return flagged[:0]
+    m1, ff1 = finer
+    yield overall(MODEL_SHARE)
+    d1 = m1.disc
     E1, nb = len(d1.e_area), solver.bands
     # each new element's parent: the old element under its centroid, same face and side
     parent = np.full(E1, -1)
@@ -142,7 +205,8 @@ def _refine_once(solver, scene, backend, by_light=True, at_contacts=False):
     # (direct) and from the sky (evaluated at each element's point, as the lights stage did), and the
     # rest (reflected light); plus the extrapolated tail the accelerated solve added to the outgoing
     parents = np.unique(parent[kids])
-    lamps0, sky0 = _light_flux(solver, m0, solver.ff, parents)
+    yield overall(MODEL_SHARE)
+    lamps0, sky0 = yield from _iter_light_flux(solver, m0, solver.ff, parents)
     lamps0 = np.minimum(lamps0, solver.received_direct)
     emitter0 = solver.received_direct - lamps0
     sky0 = np.minimum(sky0, solver.received - solver.received_direct)
@@ -150,35 +214,48 @@ def _refine_once(solver, scene, backend, by_light=True, at_contacts=False):
     emit0 = np.pi * m0.emit[:, :nb] * solver.area[:, None]
     tail0 = np.maximum(solver.total - emit0 - solver.rho * solver.received, 0.0)
     w_dir, w_ind = by_area.copy(), by_area.copy()
-    if solver.shot_elements is not None:
-        solver.shot_elements = _redistribute(solver.shot_elements, parent, by_area, area1)
+    shot_elements = solver.shot_elements
+    if shot_elements is not None:
+        shot_elements = _redistribute(shot_elements, parent, by_area, area1)
     if kids.size:
-        w_dir[kids] = _emitter_weights(solver, m1, ff1, kids) * area1[kids, None]
+        w_dir[kids] = (yield from _iter_emitter_weights(solver, m1, ff1, kids)) * area1[kids, None]
         # the children's reflected light gathered anew with exact factors: the parent's share came
         # from hemi-cube pixel counts, and the finer the element the more of a coin toss that is
         # (Cornell box, 1/12 patches refined at 0.02: point nRMS 0.63 % with it, 0.75 % when the
         # parent's share was split by the strongest shooters' exact factors; a uniform mesh of as
         # many elements 0.71 %)
-        w_ind[kids] = _gathered_irradiance(solver, m1, ff1, kids) * area1[kids, None]
+        gathered = yield from _iter_gathered_irradiance(solver, m1, ff1, kids, shot_elements,
+                                                        lambda f: overall(MODEL_SHARE + GATHER_SHARE * f))
+        w_ind[kids] = gathered * area1[kids, None]
     emitter1 = _redistribute(emitter0, parent, w_dir, area1)
     rest1 = _redistribute(rest0, parent, w_ind, area1)
     tail1 = _redistribute(tail0, parent, w_ind, area1)
+    g = None
     if kids.size:
         # what the gather finds beyond the parents' share is light that entered and was absorbed, as
         # for the sky below (a few 1e-4 of the emitted light)
         g = (w_ind[kids] - rest1[kids]).sum(axis=0)
         rest1[kids] = w_ind[kids]
-        solver.emitted += g
-        solver.absorbed += g
-        solver.refine_gain += float(g.sum())
     unsent1 = _redistribute(solver.unsent, parent, by_area, area1)
     # lights and sky: each child its own value (the others keep their parent's)
     lamps1 = _redistribute(lamps0, parent, by_area, area1)
     sky1 = _redistribute(sky0, parent, by_area, area1)
+    gain = None
     if kids.size:
-        lamps_k, sky_k = _light_flux(solver, m1, ff1, kids)
+        yield overall(MODEL_SHARE + GATHER_SHARE)
+        lamps_k, sky_k = yield from _iter_light_flux(solver, m1, ff1, kids)
         gain = (lamps_k[kids] + sky_k[kids] - lamps1[kids] - sky1[kids]).sum(axis=0)
         lamps1[kids], sky1[kids] = lamps_k[kids], sky_k[kids]
+    rec_dir = emitter1 + lamps1
+    received = rec_dir + sky1 + rest1
+    rho = m1.rho[:, :nb]
+    emit_flux = np.pi * m1.emit[:, :nb] * area1[:, None]
+    # -- from here on the solver changes, in one piece (no yield below)
+    if g is not None:
+        solver.emitted += g
+        solver.absorbed += g
+        solver.refine_gain += float(g.sum())
+    if gain is not None:
         # light that entered the scene beyond the parents' samples: emitted, and (with its further
         # bounces, which are not shot) absorbed, so the balance holds
         solver.emitted += gain
@@ -186,10 +263,7 @@ def _refine_once(solver, scene, backend, by_light=True, at_contacts=False):
         solver.refine_gain += float(gain.sum())
     # unsent flux of a parent whose children are all buried will never be shot: it is absorbed
     solver.absorbed += solver.unsent.sum(axis=0) - unsent1.sum(axis=0)
-    rec_dir = emitter1 + lamps1
-    received = rec_dir + sky1 + rest1
-    rho = m1.rho[:, :nb]
-    emit_flux = np.pi * m1.emit[:, :nb] * area1[:, None]
+    solver.shot_elements = shot_elements
     solver.model, solver.ff, solver.area = m1, ff1, area1
     solver.received_direct, solver.received = rec_dir, received
     solver.direct = rho * rec_dir
@@ -220,23 +294,29 @@ def _redistribute(values, parent, weights, area):
     return out
 
 
-def _light_flux(solver, m, ff, ids):
+def _iter_light_flux(solver, m, ff, ids):
     """Flux (E, nb) each of the elements `ids` receives from point/spot/sun lights and from the sky
-    (0 elsewhere), evaluated as the solver's lights stage does."""
+    (0 elsewhere), evaluated as the solver's lights stage does; in slices, yielding between them."""
     d, nb = m.disc, solver.bands
     lamps, sky = np.zeros((len(d.e_area), nb)), np.zeros((len(d.e_area), nb))
     ids = ids[ff.area[ids] > 0]
-    if not ids.size:
-        return lamps, sky
-    E, E_sky = lights.lamp_and_sky_irradiance(m, m.rep[ids], d.e_normal[ids], ff.recv_offset[ids])
-    lamps[ids] = E[:, :nb] * ff.area[ids, None]
-    if E_sky is not None:
-        sky[ids] = E_sky[:, :nb] * ff.area[ids, None]
+    # in slices (each point's value is its own; the sky's ray budget counts all of them: total=)
+    R = m.settings.sky_resolution
+    n = max(64, SKY_RAYS_PER_STEP // (3 * R * R))
+    for a in range(0, ids.size, n):
+        part = ids[a:a + n]
+        E, E_sky = lights.lamp_and_sky_irradiance(m, m.rep[part], d.e_normal[part], ff.recv_offset[part],
+                                                  total=ids.size)
+        lamps[part] = E[:, :nb] * ff.area[part, None]
+        if E_sky is not None:
+            sky[part] = E_sky[:, :nb] * ff.area[part, None]
+        yield
     return lamps, sky
 
 
-def _emitter_weights(solver, m1, ff1, kids):
-    """Direct irradiance at each child from the emitting patches (exact factors, shadow rays)."""
+def _iter_emitter_weights(solver, m1, ff1, kids):
+    """Direct irradiance at each child from the emitting patches (exact factors, shadow rays); one
+    emitter per step."""
     d1 = m1.disc
     nb = solver.bands
     p, n, off = m1.rep[kids], d1.e_normal[kids], ff1.recv_offset[kids]
@@ -247,19 +327,22 @@ def _emitter_weights(solver, m1, ff1, kids):
         if front.any():
             F, _ = ff1.exact(j, None, points=p[front], normals=n[front], offsets=off[front], direct=True)
             out[front] += np.pi * scale * per_band(F) * Le[None, :]
+        yield
     return out[:, :nb]
 
 
-def _gathered_irradiance(solver, m1, ff1, kids):
+def _iter_gathered_irradiance(solver, m1, ff1, kids, shot, overall=lambda f: f):
     """Irradiance at each child from every patch that shot reflected light, with exact factors
-    (Lambert, shadow rays): what the children receive, free of the hemi-cube's pixel counts."""
+    (Lambert, shadow rays): what the children receive, free of the hemi-cube's pixel counts. shot:
+    what each (new) element shot, or None. One shooting patch per step (yields overall(fraction))."""
     d1 = m1.disc
     nb = solver.bands
-    S, shot = solver.shot_indirect, solver.shot_elements
+    S = solver.shot_indirect
     out = np.zeros((kids.size, nb))
     kid_pts = m1.rep[kids]
     near_r = solver.settings.near_field * d1.p_size
-    for j in np.flatnonzero(S.sum(axis=1) > 0):
+    shooters = np.flatnonzero(S.sum(axis=1) > 0)
+    for i, j in enumerate(shooters):
         rel = kid_pts - d1.p_centroid[j]
         idx = np.flatnonzero((rel @ d1.p_normal[j] > 1e-9) & (d1.e_patch[kids] != j))
         if not idx.size:
@@ -275,4 +358,5 @@ def _gathered_irradiance(solver, m1, ff1, kids):
                 share = near_field.element_shares(ff1, src, kid_pts[idx][close], d1.e_normal[kids[idx][close]])
                 seen[close] = share @ (shot[src] / d1.e_area[src][:, None])
         out[idx] += per_band(F)[:, :nb] * seen
+        yield overall((i + 1) / len(shooters))
     return out

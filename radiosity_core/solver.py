@@ -17,7 +17,7 @@ from .formfactors import FormFactors, per_band
 from .analysis import analyze_model
 from .model import Model
 from .near_field import SweepCorrection
-from .refine import contact_children, refine
+from .refine import contact_children, iter_refine
 from .result import Result
 from .settings import Settings
 from .stages import Progress, Stages
@@ -59,7 +59,8 @@ class Solver:
         self.shot_indirect = np.zeros((P, nb))   # reflected flux each patch has shot (for refinement)
         # ... and each element, where near receivers see elements (refinement gathers from them)
         self.shot_elements = np.zeros((E, nb)) if s.near_elements else None
-        self.refined_patches = None
+        self.refined_patches = None         # patches refined (by the passes completed), once refinement began
+        self._refining = None               # refinement's steps while it runs (refine.iter_refine)
         self.p_unsent = np.zeros((P, nb))
         self.emitted = np.zeros(nb)
         self.absorbed = np.zeros(nb)
@@ -388,7 +389,8 @@ class Solver:
         if getattr(self, "_members", None) is None:
             self.index_members()
         first = True
-        while first or time.perf_counter() - t0 < seconds:   # at least one unit of work per call
+        # at least one unit of work per call; a cancel from another thread ends the step early
+        while first or (time.perf_counter() - t0 < seconds and not self.cancelled):
             first = False
             if self.stage == "lights":
                 t1 = time.perf_counter()
@@ -402,12 +404,18 @@ class Solver:
                 else:
                     self.stage = "shooting"
                 self.stage_seconds["emitters"] += time.perf_counter() - t1
+            elif self.stage == "refinement":
+                t1 = time.perf_counter()
+                self._step_refinement()
+                self.stage_seconds["refinement"] += time.perf_counter() - t1
             else:
                 t1 = time.perf_counter()
                 if self._finished() or not self.plan.needs["interreflection"]:
                     if self.plan.needs["refinement"] and self.refined_patches is None and not self.cancelled:
-                        # refinement of the converged solution (its passes), then finish
-                        self.refined_patches = refine(self, self.scene, self.backend)
+                        # refinement of the converged solution (its passes, in steps), then finish
+                        self.stage, self._refining = "refinement", iter_refine(self, self.scene, self.backend)
+                        self.refined_patches = 0
+                        self._refine_t0, self._refine_done = time.perf_counter(), 0.0
                         self.stage_seconds["refinement"] = time.perf_counter() - t1
                         continue
                     self.done = True
@@ -423,6 +431,17 @@ class Solver:
                 self.stage_seconds["shooting"] += time.perf_counter() - t1
         return self.done
 
+    def _step_refinement(self):
+        """One piece of the refinement (refine.iter_refine); at its end, back to shooting, which
+        finishes at once unless the refined solution still has flux to shoot."""
+        try:
+            done = next(self._refining)
+            if done is not None:
+                self._refine_done = done
+        except StopIteration:
+            self._refining = None
+            self.stage = "shooting"
+
     @property
     def progress(self):
         el = time.perf_counter() - self.t_start
@@ -437,6 +456,9 @@ class Solver:
                 dt, dl = el - r0[0], np.log(max(r0[1], 1e-300)) - np.log(r)
                 if dl > 1e-6 and dt > 0:
                     eta = max(0.0, dt / dl * (np.log(r) - np.log(self.settings.tolerance)))
+        elif self.stage == "refinement" and self._refine_done > 0.02:
+            spent = time.perf_counter() - self._refine_t0
+            eta = spent * (1 - self._refine_done) / self._refine_done
         return Progress(self.shots, r, el, self.stage, eta)
 
     def cancel(self):
