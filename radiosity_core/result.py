@@ -7,7 +7,7 @@ import time
 
 import numpy as np
 
-from . import estimate, gather, lights
+from . import estimate, gather, lights, stages
 from .errors import RadiosityError
 from .formfactors import per_band
 from .interpolation import CornerValues, locate
@@ -101,6 +101,14 @@ class Result:
         or lies on a face skipped as degenerate (its value is then 0). shadow_samples overrides the
         settings' shadow rays per point and emitting patch (a lightmap that averages a texel's
         footprint already samples the penumbra and can use fewer)."""
+        return stages.run(self.iter_evaluate(points, faces, side, quantity, shadow_samples))
+
+    RAYS_PER_STEP = 1_000_000    # about 0.3 s of one step's casting and bookkeeping on 2 cores
+
+    def iter_evaluate(self, points, faces, side=+1, quantity="radiance", shadow_samples=None):
+        """evaluate() in steps: a generator that yields the fraction done after each bounded step
+        (a final gather over 10^5-10^6 corners takes minutes: a caller reports progress and may
+        stop between steps) and returns (values, visible)."""
         if quantity not in self.QUANTITIES:
             raise RadiosityError(f"quantity {quantity!r} is not one of {', '.join(self.QUANTITIES)}")
         m, d, solver = self._model, self._model.disc, self._solver
@@ -132,8 +140,33 @@ class Result:
         # shadow rays on that wall and find itself in shadow
         p = p + 1e-4 * (d.e_centroid[e] - p)
         off = m.eps[e, None] * normal
+        # what depends only on where a point is and which way it faces (the light arriving, whether
+        # it is buried) is evaluated once per site: the corners of the triangles around a vertex of a
+        # flat surface are one site (and so agree exactly); what the point's own element adds
+        # (reflectance, emission, the interpolated indirect light) is per point
+        key = np.column_stack([np.round(q[ok] * 1e7), np.round(normal * 1e6)]).astype(np.int64)
+        _, site, of_site = np.unique(key, axis=0, return_index=True, return_inverse=True)
+        of_site = of_site.reshape(-1)
+        S = len(site)
+        yield 0.0
+        E_in = np.zeros((S, 3)) if self._gathers else None
+        direct = np.zeros((S, 3))
+        buried = np.zeros(S, bool)
+        rays_per_site = 6 + (len(gather._directions(solver.settings.gather_resolution)[1]) if self._gathers else 0)
+        chunk = max(256, self.RAYS_PER_STEP // rays_per_site)
+        seen = self._seen_radiance() if self._gathers else None
+        for a in range(0, S, chunk):
+            s_ = site[a:a + chunk]
+            if self._gathers:
+                E_in[a:a + chunk] = gather.incident_radiance(m, seen, p[s_], normal[s_], off[s_],
+                                                            solver.settings.gather_resolution)
+            if quantity != "indirect":
+                direct[a:a + chunk] = self._direct_at(p[s_], normal[s_], off[s_], shadow_samples)
+            if solver.occlusion:
+                buried[a:a + chunk] = m.buried_points(p[s_] + off[s_], normal[s_])
+            yield min(a + chunk, S) / S
         if self._gathers:
-            E_in = gather.incident_radiance(m, self._seen_radiance(), p, normal, off, solver.settings.gather_resolution)
+            E_in = E_in[of_site]
             indirect = np.pi * E_in if quantity == "irradiance" else m.rho[e] * E_in
         else:
             source = self._indirect_irradiance if quantity == "irradiance" else self._indirect
@@ -142,16 +175,13 @@ class Result:
                 corners = self._corners[quantity == "irradiance"] = CornerValues(d, self.element_area, source)
             indirect = corners.interpolate(e, weights[ok])
         if quantity == "radiance":
-            L = m.emit[e] * (self.element_area[e, None] > 0) + indirect \
-                + m.rho[e] * self._direct_at(p, normal, off, shadow_samples)
+            L = m.emit[e] * (self.element_area[e, None] > 0) + indirect + m.rho[e] * direct[of_site]
         elif quantity == "irradiance":
-            L = indirect + np.pi * self._direct_at(p, normal, off, shadow_samples)
+            L = indirect + np.pi * direct[of_site]
         else:
             L = indirect
-        vis = np.ones(len(e), bool)
-        if solver.occlusion:
-            vis = ~m.buried_points(p + off, normal)
-            L[~vis] = 0.0
+        vis = ~buried[of_site]
+        L[~vis] = 0.0
         out[ok] = L
         visible[ok] = vis
         return out, visible

@@ -2,7 +2,9 @@
 
 Geometry arrives in the solver's normalised frame (centred, extent 1), re-centred in float64 before
 it becomes float32, so float32's spacing is about 6e-8 of the scene whatever its position or units."""
+import os
 import time
+from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
@@ -14,6 +16,18 @@ except Exception:  # noqa: BLE001 - any import failure means "no Embree here"
     HAVE_EMBREE = False
 
 BATCH = 1 << 20
+# Embree releases the GIL while it traces: a batch split between threads runs on every core
+# (RADIOSITY_THREADS=1 keeps ray casting on the calling thread)
+THREADS = max(1, int(os.environ.get("RADIOSITY_THREADS", 0)) or min(os.cpu_count() or 1, 8))
+MIN_SPLIT = 1 << 14     # rays per thread below which splitting costs more than it saves
+_POOL = None
+
+
+def _pool():
+    global _POOL
+    if _POOL is None:
+        _POOL = ThreadPoolExecutor(THREADS, thread_name_prefix="radiosity-rays")
+    return _POOL
 MAX_PANES = 8          # transmissive layers a ray may cross; a ray that meets more is taken as blocked
 
 
@@ -148,16 +162,27 @@ class RayCaster:
         return hits, T
 
     def _cast(self, o, d, tmax):
-        if self.backend == "embree":
-            o32 = np.ascontiguousarray(o, dtype=np.float32)
-            d32 = np.ascontiguousarray(d, dtype=np.float32)
-            if tmax is None:
-                r = self._scene.run(o32, d32, output=1)
-            else:
-                r = self._scene.run(o32, d32, dists=np.ascontiguousarray(tmax, dtype=np.float32), output=1)
-            prim = r["primID"].astype(np.int64)
-            return prim, np.where(prim >= 0, r["tfar"].astype(np.float64), np.inf)
-        return self._numpy_cast(o, d, tmax)
+        if self.backend != "embree":
+            return self._numpy_cast(o, d, tmax)
+        o32 = np.ascontiguousarray(o, dtype=np.float32)
+        d32 = np.ascontiguousarray(d, dtype=np.float32)
+        t32 = None if tmax is None else np.ascontiguousarray(tmax, dtype=np.float32)
+        n = len(o32)
+        parts = min(THREADS, n // MIN_SPLIT)
+        if parts < 2:
+            return self._embree(o32, d32, t32)
+        cut = np.linspace(0, n, parts + 1).astype(int)
+        jobs = [(o32[a:b], d32[a:b], None if t32 is None else t32[a:b]) for a, b in zip(cut[:-1], cut[1:])]
+        done = list(_pool().map(lambda j: self._embree(*j), jobs))
+        return np.concatenate([p for p, _ in done]), np.concatenate([t for _, t in done])
+
+    def _embree(self, o32, d32, t32):
+        if t32 is None:
+            r = self._scene.run(o32, d32, output=1)
+        else:
+            r = self._scene.run(o32, d32, dists=t32, output=1)
+        prim = r["primID"].astype(np.int64)
+        return prim, np.where(prim >= 0, r["tfar"].astype(np.float64), np.inf)
 
     def _numpy_cast(self, o, d, tmax):
         """Moller-Trumbore against every triangle, in chunks (the fallback where Embree is missing)."""
