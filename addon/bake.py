@@ -429,6 +429,10 @@ class BakeJob:
                 records, lm_lines = self._end_lightmaps()
         finally:
             self._restore_previews()
+        props = getattr(self.scene, "radiosity", None)
+        if props is not None:   # the preview's source follows what this bake wrote
+            from .properties import follow_bake
+            follow_bake(props, lightmaps=bool(records), attributes=self.writes_attributes and n > 0)
         seconds = time.perf_counter() - self.t0
         stats = _plain(dict(result.stats))
         stats.update(self.extraction.counts)
@@ -440,7 +444,6 @@ class BakeJob:
         lines, warnings = self._report_lines(result, stats, seconds, lm_lines)
         report = BakeReport(ok=True, cancelled=stats["cancelled"], lines=lines, stats=stats, seconds=seconds,
                             warnings=warnings)
-        props = getattr(self.scene, "radiosity", None)
         if props is not None:
             props.last_report = "\n".join(lines)
         return report

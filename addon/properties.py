@@ -93,12 +93,36 @@ def _preview_default():
     return "ATTRIBUTE" if defaults.TARGET == "VERTEX" else "LIGHTMAP"
 
 
+_following = False   # True while a bake sets the source (follow_bake): then it is not the user's choice
+
+
 def _swap_preview(props, context):
     # Changing the source while previewing shows the new one at once (the old copies go).
     from . import lightmap_bake
+    if not _following:
+        props.preview_source_chosen = props.preview_source
     scene = props.id_data
     if any(ob.get(lightmap_bake.PREVIEW_STATE) is not None for ob in scene.objects):
         lightmap_bake.preview_scene(scene, props.preview_source)
+
+
+def follow_bake(props, lightmaps, attributes):
+    """After a bake, the preview's source follows what it wrote: lightmaps only, the lightmap;
+    colour attributes only, the attribute; both, the source the user last chose (else as it is).
+    A preview on shows the new source at once."""
+    global _following
+    if lightmaps and not attributes:
+        want = "LIGHTMAP"
+    elif attributes and not lightmaps:
+        want = "ATTRIBUTE"
+    else:
+        want = props.preview_source_chosen if lightmaps else ""
+    if want and want != props.preview_source:
+        _following = True
+        try:
+            props.preview_source = want
+        finally:
+            _following = False
 
 
 class RadiositySceneSettings(bpy.types.PropertyGroup):
@@ -165,7 +189,10 @@ class RadiositySceneSettings(bpy.types.PropertyGroup):
     # The last bake's report, one line per entry, shown in the panel; and live progress while baking.
     preview_source: EnumProperty(name="Preview Source", items=PREVIEW_SOURCE_ITEMS, default=_preview_default(),
                                  update=_swap_preview,
-                                 description="What Preview Baked Lighting shows as emission on copies of the materials")
+                                 description="What Preview Baked Lighting shows as emission on copies of the "
+                                             "materials (a bake of one result switches it to that result)")
+    # the source the user last picked ('' if never): a bake of both results goes back to it
+    preview_source_chosen: StringProperty(default="", options={"HIDDEN"})
     last_report: StringProperty(name="Last Report", default="")
     is_baking: BoolProperty(default=False, options={"SKIP_SAVE"})
     progress: FloatProperty(default=0.0, min=0.0, max=1.0, subtype="FACTOR", options={"SKIP_SAVE"})

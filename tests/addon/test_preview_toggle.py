@@ -154,3 +154,47 @@ def test_rebake_under_attribute_preview_keeps_that_preview(room, tmp_path):
     assert len([m for m in bpy.data.materials if m.get(lmb.PREVIEW_TAG)]) == 2
     assert bpy.ops.radiosity.clear() == {"FINISHED"}     # Clear ends the preview too
     assert box.get(lmb.PREVIEW_STATE) is None and box.material_slots[0].material is red
+
+
+
+def test_the_preview_source_follows_what_was_baked(room, tmp_path):
+    _room_ob, box = room
+    scene, props = bpy.context.scene, bpy.context.scene.radiosity
+
+    def bake_(target):
+        report = bake.run_bake(scene, target=target, lightmap_dir=str(tmp_path))
+        assert report.ok, report.lines
+        return props.preview_source
+
+    # under the attribute preview, a lightmap-only bake shows the lightmap
+    props.preview_source = "ATTRIBUTE"
+    assert bake_("BOTH") == "ATTRIBUTE"
+    assert bpy.ops.radiosity.preview_enable() == {"FINISHED"}
+    assert bake_("LIGHTMAP") == "LIGHTMAP"
+    tex = emission_input(box.material_slots[0].material)
+    assert tex.type == "TEX_IMAGE" and tex.image == lmb.lightmap_image("Box")
+    assert len([m for m in bpy.data.materials if m.get(lmb.PREVIEW_TAG)]) == 2
+    # both baked: the source the user chose, though a bake of one result switched it since
+    assert bake_("BOTH") == "ATTRIBUTE"
+    assert emission_input(box.material_slots[0].material).type == "VERTEX_COLOR"
+    props.preview_source = "LIGHTMAP"
+    assert bake_("VERTEX") == "ATTRIBUTE"      # only the attribute baked
+    assert emission_input(box.material_slots[0].material).type == "VERTEX_COLOR"
+
+
+def test_what_a_bake_wrote_sets_the_source(room):
+    from addon.properties import follow_bake
+    props = bpy.context.scene.radiosity
+    assert props.preview_source_chosen == ""
+    follow_bake(props, lightmaps=True, attributes=False)
+    assert props.preview_source == "LIGHTMAP"
+    follow_bake(props, lightmaps=True, attributes=True)        # never chosen: as it is
+    assert props.preview_source == "LIGHTMAP" and props.preview_source_chosen == ""
+    follow_bake(props, lightmaps=False, attributes=True)       # Both cancelled before its lightmaps
+    assert props.preview_source == "ATTRIBUTE"
+    follow_bake(props, lightmaps=False, attributes=False)      # nothing written: as it is
+    assert props.preview_source == "ATTRIBUTE"
+    props.preview_source = "LIGHTMAP"                          # the user's choice
+    follow_bake(props, lightmaps=False, attributes=True)
+    follow_bake(props, lightmaps=True, attributes=True)
+    assert props.preview_source == "LIGHTMAP" and props.preview_source_chosen == "LIGHTMAP"
