@@ -14,7 +14,6 @@ transmittance; an escaping ray sees the sky."""
 import numpy as np
 
 from . import hemicube
-from .interpolation import element_weights
 
 # turned off the table's axes and diagonals, as the sky's hemi-cubes are: no ray runs along a seam
 # where two faces' element grids meet without shared vertices
@@ -40,7 +39,7 @@ def _frames(N):
 
 def incident_radiance(model, seen, points, normals, offsets, resolution):
     """Cosine-weighted mean radiance (N,3) arriving at each point from the elements it sees (`seen`:
-    CornerValues of the radiance each element shows) and from the sky where a ray escapes: the
+    a SeenRadiance) and from the sky where a ray escapes: the
     point's irradiance over pi, without what the caller evaluates exactly (lamps, sun, exact
     emitters)."""
     d, w = _directions(resolution)
@@ -66,6 +65,43 @@ def incident_radiance(model, seen, points, normals, offsets, resolution):
     return out
 
 
+class SeenRadiance:
+    """What a gathering ray reads where it hits: the radiance the element there shows, interpolated
+    from its corner values (CornerValues.cv, (E,4,3)) at the hit. The hit's place in its element
+    comes from an affine map per element, set up once (exact on the triangles and the
+    parallelograms of the element grids; on another quad a close blend that still sums to one),
+    instead of an inverse bilinear solve per ray."""
+
+    def __init__(self, disc, corner_values):
+        Q = disc.e_verts
+        self.quad = disc.e_nv == 4
+        a = Q[:, 1] - Q[:, 0]
+        b = np.where(self.quad[:, None], Q[:, 3] - Q[:, 0], Q[:, 2] - Q[:, 0])
+        aa, ab, bb = (a * a).sum(1), (a * b).sum(1), (b * b).sum(1)
+        det = aa * bb - ab * ab
+        det = np.where(np.abs(det) > 1e-300, det, 1e-300)[:, None]
+        # the dual basis of (a, b) in the element's plane: (u, v) = (du . r, dv . r)
+        self.du = (bb[:, None] * a - ab[:, None] * b) / det
+        self.dv = (aa[:, None] * b - ab[:, None] * a) / det
+        self.origin = Q[:, 0].copy()
+        self.cv = corner_values
+
+    def at(self, e, hits):
+        r = hits - self.origin[e]
+        u = np.einsum("ij,ij->i", r, self.du[e])
+        v = np.einsum("ij,ij->i", r, self.dv[e])
+        quad = self.quad[e]
+        u, v = np.clip(u, 0, 1), np.clip(v, 0, 1)
+        # a triangle's barycentrics (1 - u - v, u, v) kept inside it
+        over = ~quad & (u + v > 1)
+        s = np.where(over, u + v, 1.0)
+        u, v = u / s, v / s
+        w = np.where(quad[:, None],
+                     np.stack([(1 - u) * (1 - v), u * (1 - v), u * v, (1 - u) * v], axis=1),
+                     np.stack([1 - u - v, u, v, np.zeros_like(u)], axis=1))
+        return np.einsum("nk,nkc->nc", w, self.cv[e])
+
+
 def _seen_at(disc, seen, tri, hits, dirs):
     """The radiance (n,3) each ray sees at its hit point (0 for a miss or a black back)."""
     g = disc.tri_geom[np.maximum(tri, 0)]
@@ -74,7 +110,7 @@ def _seen_at(disc, seen, tri, hits, dirs):
     ok = np.flatnonzero((tri >= 0) & (e >= 0))
     out = np.zeros((len(tri), 3))
     if ok.size:
-        out[ok] = seen.interpolate(e[ok], element_weights(disc, e[ok], hits[ok]))
+        out[ok] = seen.at(e[ok], hits[ok])
     return out
 
 

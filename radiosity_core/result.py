@@ -187,7 +187,7 @@ class Result:
         return out, visible
 
     def _seen_radiance(self):
-        """CornerValues of what each element shows a gathering point: its outgoing radiance, less the
+        """What each element shows a gathering point (gather.SeenRadiance): its outgoing radiance, less the
         emission of emitters whose direct light _direct_at evaluates exactly at the point."""
         if self._seen is None:
             d = self._model.disc
@@ -195,7 +195,7 @@ class Result:
             if self._solver.exact_emitters:
                 exact = np.isin(d.e_patch, np.fromiter(self._solver.exact_emitters, np.int64))
                 seen[exact] -= self._model.emit[exact]
-            self._seen = CornerValues(d, self.element_area, np.maximum(seen, 0.0))
+            self._seen = gather.SeenRadiance(d, CornerValues(d, self.element_area, np.maximum(seen, 0.0)).cv)
         return self._seen
 
     def _direct_at(self, p, n, off, shadow_samples=None):

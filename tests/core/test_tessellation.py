@@ -132,3 +132,60 @@ def test_a_preview_interpolates_where_the_result_gathers():
         pass
     np.testing.assert_array_equal(preview, plain.result().radiance_at(pts, faces))
     assert np.abs(gathered - preview).max() > 1e-3 * preview.max()
+
+
+@pytest.mark.parametrize("k", [1, 8])
+def test_a_gathering_ray_reads_the_interpolated_radiance_where_it_hits(k):
+    """gather.SeenRadiance's per-element affine map gives the same corner blend as the exact point
+    location (interpolation.element_weights) on the room's grid quads (k = 1) and its triangles
+    (k = 8), at points inside each element; a hit just outside its element's corner reads the
+    corner's value, not an extrapolation."""
+    from radiosity_core.gather import SeenRadiance
+    from radiosity_core.interpolation import CornerValues, element_weights
+    solver = rc.Solver(scene(k), rc.Settings.preset("draft"))
+    d = solver.model.disc
+    values = np.random.default_rng(3).random((len(d.e_area), 3))
+    corners = CornerValues(d, d.e_area, values)
+    seen = SeenRadiance(d, corners.cv)
+    rng = np.random.default_rng(4)
+    e = rng.integers(0, len(d.e_area), 2000)
+    Q = d.e_verts[e]
+    a, b = rng.random((2, len(e)))
+    quad = d.e_nv[e] == 4
+    fold = ~quad & (a + b > 1)
+    a[fold], b[fold] = 1 - a[fold], 1 - b[fold]
+    far = np.where(quad[:, None], Q[:, 3], Q[:, 2])
+    p = Q[:, 0] + a[:, None] * (Q[:, 1] - Q[:, 0]) + b[:, None] * (far - Q[:, 0])
+    parallel = quad & (np.linalg.norm(Q[:, 0] + Q[:, 2] - Q[:, 1] - Q[:, 3], axis=1) < 1e-9)
+    ok = ~quad | parallel
+    assert ok.sum() > 1000
+    exact = corners.interpolate(e, element_weights(d, e, p))
+    np.testing.assert_allclose(seen.at(e[ok], p[ok]), exact[ok], rtol=1e-9, atol=1e-12)
+    outside = Q[:, 0] - 0.2 * (Q[:, 1] - Q[:, 0]) - 0.2 * (far - Q[:, 0])   # beyond corner 0
+    np.testing.assert_allclose(seen.at(e, outside), corners.cv[e, 0], rtol=1e-9, atol=1e-12)
+
+
+def test_corners_at_one_point_of_a_flat_surface_share_one_gather():
+    """The corners of the triangles around a vertex of the tessellated floor lie at one point with
+    one normal: the final gather is cast once for them (its rays are counted once), and they read the
+    same light whichever triangle each belongs to."""
+    s = scene(8)
+    solver = rc.Solver(s, rc.Settings.preset("draft"))
+    while not solver.step(1.0):
+        pass
+    result = solver.result()
+    assert result.plan.needs["final_gather"]
+    mesh = s.meshes[0]                                     # the room's floor, as 8 x 8 x 2 triangles
+    V, polys = mesh.vertices, np.asarray(mesh.polygons)
+    inner = np.flatnonzero((np.abs(V[:, 0] - 2) < 1.2) & (np.abs(V[:, 1] - 2) > 0.6) & (np.abs(V[:, 1] - 2) < 1.9))
+    v = int(inner[0])
+    around = np.flatnonzero((polys == v).any(axis=1))
+    assert len(around) >= 3
+    pts = np.repeat(V[v][None], len(around), axis=0)
+    rays = solver.model.caster.rays
+    L = result.radiance_at(pts, mesh.first_face + around)
+    shared = solver.model.caster.rays - rays
+    one = solver.model.caster.rays
+    result.radiance_at(pts[:1], mesh.first_face + around[:1])
+    assert shared == solver.model.caster.rays - one        # as many rays as for one corner
+    np.testing.assert_array_equal(L, np.repeat(L[:1], len(L), axis=0))
