@@ -167,10 +167,9 @@ class RADIOSITY_OT_bake(bpy.types.Operator):
         return {"FINISHED"}  # also when cancelled: the partial result is written and undoable
 
 
-class RADIOSITY_OT_clear(bpy.types.Operator):
-    """Remove the attributes, lightmap UV maps, images and previews the radiosity bake made and restore the colour attributes it replaced (lightmap files stay on disk)"""
-    bl_idname = "radiosity.clear"
-    bl_label = "Clear Radiosity"
+class _SceneOperator:
+    """What Clear, the two previews and Estimate share: not while a bake runs, undoable, and object
+    mode before run(context) does the work."""
     bl_options = {"REGISTER", "UNDO"}
 
     @classmethod
@@ -179,6 +178,15 @@ class RADIOSITY_OT_clear(bpy.types.Operator):
 
     def execute(self, context):
         _object_mode(context)
+        return self.run(context)
+
+
+class RADIOSITY_OT_clear(_SceneOperator, bpy.types.Operator):
+    """Remove the attributes, lightmap UV maps, images and previews the radiosity bake made and restore the colour attributes it replaced (lightmap files stay on disk)"""
+    bl_idname = "radiosity.clear"
+    bl_label = "Clear Radiosity"
+
+    def run(self, context):
         lines = bake.clear(context.scene)
         self.report({"INFO"}, lines[0])
         return {"FINISHED"}
@@ -195,18 +203,12 @@ class RADIOSITY_OT_advanced_from_preset(bpy.types.Operator):
         return {"FINISHED"}
 
 
-class RADIOSITY_OT_preview_enable(bpy.types.Operator):
+class RADIOSITY_OT_preview_enable(_SceneOperator, bpy.types.Operator):
     """Show the baked lighting as emission, in the viewport and in renders: the lightmaps on 'RadiosityUV' or the 'Radiosity' colour attribute, as the Preview Source says (reversible: the materials are copies)"""
     bl_idname = "radiosity.preview_enable"
     bl_label = "Preview Baked Lighting"
-    bl_options = {"REGISTER", "UNDO"}
 
-    @classmethod
-    def poll(cls, context):
-        return context.scene is not None and not context.scene.radiosity.is_baking
-
-    def execute(self, context):
-        _object_mode(context)
+    def run(self, context):
         source = context.scene.radiosity.preview_source
         done, lines = lightmap_bake.preview_scene(context.scene, source)
         for line in lines:
@@ -224,30 +226,28 @@ class RADIOSITY_OT_preview_enable(bpy.types.Operator):
 _SOURCE_NAMES = {"LIGHTMAP": "lightmaps", "ATTRIBUTE": "'Radiosity' colour attribute"}
 
 
-class RADIOSITY_OT_preview_disable(bpy.types.Operator):
+class RADIOSITY_OT_preview_disable(_SceneOperator, bpy.types.Operator):
     """Stop previewing the baked lighting: the objects get their own materials back"""
     bl_idname = "radiosity.preview_disable"
     bl_label = "End Lighting Preview"
-    bl_options = {"REGISTER", "UNDO"}
 
-    def execute(self, context):
-        _object_mode(context)
+    @classmethod
+    def poll(cls, context):
+        return True   # ending a preview is never refused
+
+    def run(self, context):
         n = sum(1 for ob in context.scene.objects if lightmap_bake.disable_preview(ob))
         self.report({"INFO"}, f"Ended the preview on {n} objects" if n else "No preview to end")
         return {"FINISHED"}
 
 
-class RADIOSITY_OT_estimate(bpy.types.Operator):
+class RADIOSITY_OT_estimate(_SceneOperator, bpy.types.Operator):
     """Estimate this scene's bake time and error with the current settings (reads the scene as a bake would)"""
     bl_idname = "radiosity.estimate"
     bl_label = "Estimate"
+    bl_options = {"REGISTER"}   # it changes nothing: no undo step
 
-    @classmethod
-    def poll(cls, context):
-        return context.scene is not None and not context.scene.radiosity.is_baking
-
-    def execute(self, context):
-        _object_mode(context)
+    def run(self, context):
         try:
             est = scene_estimate.estimate_scene(context.scene)
         except bake.BakeError as e:

@@ -24,9 +24,11 @@ import time
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
+sys.path.insert(0, os.path.join(ROOT, "tools"))
 
 import bpy  # noqa: E402
 import numpy as np  # noqa: E402
+import render_setup  # noqa: E402  (tools/: the set-up tools/render_demo.py renders with too)
 
 CAMERA = ("type", "lens", "sensor_width", "sensor_height", "sensor_fit", "shift_x", "shift_y", "clip_start", "clip_end")
 
@@ -178,26 +180,11 @@ def decode_rgbm(mat, image, uv_index, rng):
 
 def render(scene, path, a):
     """Cycles on the CPU, the scene's lights and sky off, emission straight to the camera."""
-    for ob in scene.objects:
-        if ob.type == "LIGHT":
-            ob.hide_render = True
-    if scene.world is not None:
-        scene.world.color = (0.0, 0.0, 0.0)
-        if scene.world.node_tree is not None:
-            for node in scene.world.node_tree.nodes:
-                if node.type == "BACKGROUND":
-                    node.inputs["Strength"].default_value = 0.0
+    render_setup.emission_only(scene, a.samples)
     r = scene.render
     aspect = r.resolution_y / r.resolution_x
-    r.engine = "CYCLES"
-    scene.cycles.device = "CPU"
-    scene.cycles.samples = a.samples
     scene.cycles.use_denoising = False
-    scene.cycles.max_bounces = 0
     r.resolution_x, r.resolution_y = a.width, int(round(a.width * aspect))
-    r.resolution_percentage = 100
-    scene.view_settings.view_transform = "Standard"
-    r.image_settings.file_format = "PNG"
     r.image_settings.color_mode = "RGB"
     r.image_settings.color_depth = "8"
     r.image_settings.compression = 100

@@ -9,6 +9,8 @@ import sys
 
 import bpy
 
+import render_setup   # tools/, beside this script
+
 
 def main(argv=None):
     ap = argparse.ArgumentParser()
@@ -61,23 +63,8 @@ def _preview_lightmaps(scene):
 
 
 def _lights_off(scene, a):
-    for ob in scene.objects:
-        if ob.type == "LIGHT":
-            ob.hide_render = True
-    if scene.world is not None:
-        scene.world.color = (0.0, 0.0, 0.0)
-        if scene.world.node_tree is not None:
-            for node in scene.world.node_tree.nodes:
-                if node.type == "BACKGROUND":
-                    node.inputs["Strength"].default_value = 0.0
-    scene.render.engine = "CYCLES"
-    scene.cycles.device = "CPU"
-    scene.cycles.samples = a.samples
-    scene.cycles.max_bounces = 0          # emission straight to the camera: what was baked
+    render_setup.emission_only(scene, a.samples)
     scene.render.resolution_x = scene.render.resolution_y = a.size
-    scene.render.resolution_percentage = 100
-    scene.view_settings.view_transform = "Standard"
-    scene.render.image_settings.file_format = "PNG"
 
 
 def _render(scene, path):

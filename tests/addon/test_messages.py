@@ -8,6 +8,7 @@ import pytest
 bpy = pytest.importorskip("bpy")
 
 from addon import bake  # noqa: E402
+from operator_reports import bake_with_operator, warning_headers  # noqa: E402
 
 SOLVER_NUMBERS = re.compile(r"\b(faces?|mesh) \d")
 
@@ -48,16 +49,10 @@ def test_an_emitter_facing_away_is_named_with_its_material(build):
 
 def test_the_status_bar_gets_one_summary_line(build, capfd):
     _rug_on_floor(build)
-    scene = bpy.context.scene
-    scene.radiosity.quality = "draft"
-    capfd.readouterr()
-    assert bpy.ops.radiosity.bake() == {"FINISHED"}
-    out = capfd.readouterr().out
     # background Blender prints the operator's reports: exactly one, the summary
-    reported = [line for line in out.splitlines() if line.startswith(("Info:", "Warning:"))]
+    reported, out, report_lines = bake_with_operator(bpy.context.scene, capfd)
     assert len(reported) == 1, out
-    report_lines = scene.radiosity.last_report.splitlines()
-    header = next(line for line in report_lines if re.fullmatch(r"\d+ warnings?:", line))
+    header = warning_headers(report_lines)[0]
     n = int(header.split()[0])
     assert n >= 1
     assert reported[0] == f"Warning: Radiosity bake done in {reported[0].split(' in ')[1].split(' s;')[0]} s; " \

@@ -2,13 +2,12 @@
 emissive open surfaces emit from both sides, closed solids with a light inside are baked on both
 sides, glass lets light through) is said among the notes of Last Bake; the status bar's "N warnings"
 counts only what the user may want to change."""
-import re
-
 import pytest
 
 bpy = pytest.importorskip("bpy")
 
 from addon import bake  # noqa: E402
+from operator_reports import bake_with_operator, warning_headers  # noqa: E402
 
 NOTES = ("Radiosity is diffuse only", "Area lights emit from their front",
          "Emissive open surfaces emit from both sides", "Glass and cut-outs let light through")
@@ -27,16 +26,10 @@ def _plain_room(build):
 
 def test_a_plain_scene_bakes_with_no_warnings_and_says_its_notes(build, capfd):
     _plain_room(build)
-    scene = bpy.context.scene
-    scene.radiosity.quality = "draft"
-    capfd.readouterr()
-    assert bpy.ops.radiosity.bake() == {"FINISHED"}
-    out = capfd.readouterr().out
-    reported = [line for line in out.splitlines() if line.startswith(("Info:", "Warning:"))]
+    reported, out, lines = bake_with_operator(bpy.context.scene, capfd)
     assert len(reported) == 1 and reported[0].startswith("Info: Radiosity bake done in "), out
     assert "warning" not in reported[0]
-    lines = scene.radiosity.last_report.splitlines()
-    assert not [line for line in lines if re.fullmatch(r"\d+ warnings?:", line)], lines
+    assert not warning_headers(lines), lines
     for note in NOTES:      # still said, once, among the notes
         assert len([line for line in lines if line.startswith(note)]) == 1, note
 

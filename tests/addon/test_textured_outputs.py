@@ -24,22 +24,12 @@ def _image_material(build, name, image):
     return image_material(build, name, image)
 
 
-def _uv(ob, size=2.0):
+def _uv(build, ob, size=2.0):
     """UVs laying the rug's x, y onto [0, 1]^2 (shifted a little); returns the UV of each corner."""
-    me = ob.data
-    layer = me.uv_layers.new(name="UVMap")
-    uv = (_corner_xy(ob) / size + 0.5) + UV_SHIFT
+    layer = ob.data.uv_layers.new(name="UVMap")
+    uv = (build.corner_positions(ob)[:, :2] / size + 0.5) + UV_SHIFT
     layer.uv.foreach_set("vector", uv.ravel())
     return uv
-
-
-def _corner_xy(ob):
-    me = ob.data
-    co = np.empty(len(me.vertices) * 3)
-    me.vertices.foreach_get("co", co)
-    cv = np.empty(len(me.loops), np.int64)
-    me.loops.foreach_get("vertex_index", cv)
-    return co.reshape(-1, 3)[cv, :2]
 
 
 def _texture_at(rgb, uv):
@@ -54,7 +44,7 @@ def test_corner_colours_show_the_texture_under_a_sun(build):
     image, rgb = _checker()
     mat, _bsdf = _image_material(build, "Rug", image)
     rug = build.grid("Rug", 2.0, N_FACES, material=mat)
-    uv = _uv(rug)
+    uv = _uv(build, rug)
     bake.run_bake(bpy.context.scene, quality="draft", target="VERTEX")
     colours = build.corner_colors(rug)
     albedo = _texture_at(rgb, uv)
@@ -71,7 +61,7 @@ def test_a_textured_emitter_adds_its_emission(build):
     bsdf.inputs["Emission Color"].default_value = (0.3, 0.2, 0.1, 1.0)
     bsdf.inputs["Emission Strength"].default_value = 1.0
     rug = build.grid("Rug", 2.0, N_FACES, material=mat)
-    uv = _uv(rug)
+    uv = _uv(build, rug)
     bake.run_bake(bpy.context.scene, quality="draft", target="VERTEX")
     expected = _texture_at(rgb, uv) * 2.0 / math.pi + np.array([0.3, 0.2, 0.1])
     np.testing.assert_allclose(build.corner_colors(rug), expected, rtol=0.02, atol=1e-4)
@@ -83,7 +73,7 @@ def test_a_white_texture_bakes_as_a_white_material(build):
     build.light("Sun", "SUN", energy=3.0, rotation=(0.6, 0.3, 0.0))
     plain = build.material("Plain", base=(1.0, 1.0, 1.0))
     rug = build.grid("Rug", 2.0, 6, material=plain)
-    _uv(rug)
+    _uv(build, rug)
     wall = build.mesh("Wall", [(-1, 1, 0), (1, 1, 0), (1, 1, 1.5), (-1, 1, 1.5)], [(0, 1, 2, 3)],   # facing the rug and the sun
                       [build.material("Wall", base=(0.7, 0.7, 0.7))])
     scene = bpy.context.scene
