@@ -58,20 +58,24 @@ class CornerValues:
         self.cv = cv
 
     def _groups(self, d, area, ce, group, sides):
-        """For every element corner, its partners' corner indices (the corners at the same point of
-        the same surface, not on opposite sides of a contact line) and their weights."""
+        """For every element corner, its partners (the corners at the same point of the same surface,
+        not on opposite sides of a contact line) and their weights: flat pair arrays (corner, partner,
+        weight), one pair per corner and member of its group (the sum of the groups' squared sizes,
+        not every corner times the largest group), ordered by the partner's rank in its group."""
         order = np.argsort(group, kind="stable")
-        g_sorted = group[order]
-        starts = np.searchsorted(g_sorted, np.arange(g_sorted[-1] + 2))
-        size = np.diff(starts)
-        my_start, my_size = starts[group], size[group]
+        size = np.bincount(group)
+        start = np.concatenate([[0], np.cumsum(size)[:-1]])
+        k = size[group]                                    # each corner pairs with its group's k corners
+        corner = np.repeat(np.arange(len(group)), k)
+        rank = np.arange(len(corner)) - np.repeat(np.cumsum(k) - k, k)
+        by_rank = np.argsort(rank, kind="stable")
+        corner, rank = corner[by_rank], rank[by_rank]
+        partner = order[start[group[corner]] + rank]
         n = d.e_normal
-        self._partners = []
-        for o in range(int(size.max())):
-            valid = o < my_size
-            pc = order[np.minimum(my_start + o, len(order) - 1)]
-            compat = valid & (np.einsum("ij,ij->i", n[ce], n[ce[pc]]) > COS_SMOOTH) & ~_separated(sides, sides[pc])
-            self._partners.append((pc, np.where(compat, area[ce[pc]], 0.0)))
+        compat = (np.einsum("ij,ij->i", n[ce[corner]], n[ce[partner]]) > COS_SMOOTH) \
+            & ~_separated(sides[corner], sides[partner])
+        self._pairs = (corner, partner, np.where(compat, area[ce[partner]], 0.0))
+        self._ncorner = len(group)
 
     def _angle_sum(self, d, ce, ck, nxt, prv):
         """Per element corner: the sum of the angles at that point of the elements of its surface."""
@@ -79,10 +83,8 @@ class CornerValues:
         u, w = d.e_verts[ce, nxt] - v, d.e_verts[ce, prv] - v
         cos = np.einsum("ij,ij->i", u, w) / np.maximum(np.linalg.norm(u, axis=1) * np.linalg.norm(w, axis=1), 1e-300)
         angle = np.arccos(np.clip(cos, -1, 1))
-        total = np.zeros(len(ce))
-        for pc, weight in self._partners:
-            total += np.where(weight > 0, angle[pc], 0.0)
-        return total
+        corner, partner, w = self._pairs
+        return np.bincount(corner, weights=np.where(w > 0, angle[partner], 0.0), minlength=self._ncorner)
 
     @staticmethod
     def _on_border(ce, ck, prv, candidates, edges):
@@ -115,9 +117,9 @@ class CornerValues:
                 u = ((at[jj] - edges.s0[q]) / (edges.s1[q] - edges.s0[q]))[:, None]
                 new[rows] = (1 - u) * mean[q] + u * mean[edges.end[q]]
                 moved[rows] = True
-            for pc, w in self._partners:          # the corner's partners at that point follow it
-                follow = ~moved & moved[pc] & (w > 0)
-                new[follow] = new[pc[follow]]
+            corner, partner, w = self._pairs      # the corner's partners at that point follow it
+            follow = ~moved[corner] & moved[partner] & (w > 0)
+            new[corner[follow]] = new[partner[follow]]
             if np.array_equal(new, mean):
                 break
             mean = new
@@ -125,11 +127,11 @@ class CornerValues:
 
     def _mean(self, corner_values):
         """Weighted mean over each corner's partners of a value given per element corner."""
-        num = np.zeros(corner_values.shape)
-        den = np.zeros(len(corner_values))
-        for pc, w in self._partners:
-            num += w[:, None] * corner_values[pc]
-            den += w
+        corner, partner, w = self._pairs
+        n = len(corner_values)
+        den = np.bincount(corner, weights=w, minlength=n)
+        num = np.stack([np.bincount(corner, weights=w * corner_values[partner, c], minlength=n)
+                        for c in range(corner_values.shape[1])], axis=1)
         return np.where(den[:, None] > 0, num / np.maximum(den, 1e-300)[:, None], 0.0)
 
     def interpolate(self, elem, weights):

@@ -59,20 +59,24 @@ def sun_irradiance(model, sun, points, normals, offsets):
 
 
 SKY_RAY_BUDGET = 48_000_000   # sky rays for one set of points; more points get coarser hemi-cubes
+# where the final gather looks at the sky itself from every output point, the elements' view of it
+# only feeds the light they reflect, which each gather averages over the many elements it sees
+SKY_RAY_BUDGET_GATHERED = 12_000_000
 
 
-def sky_open_fraction(model, points, normals, offsets, resolution=None, total=None):
+def sky_open_fraction(model, points, normals, offsets, resolution=None, total=None, budget=SKY_RAY_BUDGET):
     """Cosine-weighted fraction (N,3) of each point's hemisphere that sees the sky (a coarse
     hemi-cube), per band: sky seen through a window pane counts its transmittance. Over
     SKY_RAY_BUDGET rays (a scene of 10^5-10^6 small elements) each point gets a coarser hemi-cube,
     turned about its normal by an angle of its own position, so that neighbours' pixel errors do not
     all fall alike and average out where the elements are interpolated. total: the number of
-    points of which these are a slice (the budget is the whole set's)."""
+    points of which these are a slice (the budget is the whole set's); budget: the sky rays for
+    that whole set."""
     R = resolution or model.settings.sky_resolution
     n = max(total or len(points), 1)
-    jitter = n * 3 * R * R > SKY_RAY_BUDGET
+    jitter = n * 3 * R * R > budget
     if jitter:
-        R = max(4, int(np.sqrt(SKY_RAY_BUDGET / (3 * n))) // 2 * 2)
+        R = max(4, int(np.sqrt(budget / (3 * n))) // 2 * 2)
     d, w, _ = hemicube.table(R)
     # the table's azimuths include the axes and diagonals, and element centres lie on the axes and
     # diagonals of their grids: turned, no ray runs exactly along a seam where two faces' element
@@ -112,12 +116,12 @@ def lamp_irradiance(model, points, normals, offsets):
     return lamps
 
 
-def lamp_and_sky_irradiance(model, points, normals, offsets, total=None):
+def lamp_and_sky_irradiance(model, points, normals, offsets, total=None, sky_budget=SKY_RAY_BUDGET):
     """Irradiance (N,3) at receiver points from the point/spot and sun lights, and (N,3) from the
     sky (None without one): what the solver's lights stage delivers, and refinement re-evaluates."""
     lamps = lamp_irradiance(model, points, normals, offsets)
     sky = None
     if np.any(model.sky > 0):
-        open_frac, _ = sky_open_fraction(model, points, normals, offsets, total=total)
+        open_frac, _ = sky_open_fraction(model, points, normals, offsets, total=total, budget=sky_budget)
         sky = np.pi * model.sky[None, :] * open_frac
     return lamps, sky

@@ -13,7 +13,7 @@ from collections import OrderedDict
 import numpy as np
 
 from . import estimate, lights
-from .formfactors import FormFactors, per_band
+from .formfactors import NEAR_MAX, FormFactors, per_band
 from .analysis import analyze_model
 from .model import Model
 from .near_field import SweepCorrection
@@ -82,8 +82,13 @@ class Solver:
         self.emitted += emit_flux.sum(axis=0)
         self.emitter_patches = np.flatnonzero(np.bincount(d.e_patch, weights=emit_flux.sum(1), minlength=P) > 0)
         children = contact_children(d, self.area, s.contact_refine) if self.plan.needs["refinement"] else 0
+        sky_rays = 0
+        if np.any(m.sky > 0):
+            budget = lights.SKY_RAY_BUDGET_GATHERED if self.plan.needs.get("final_gather") else lights.SKY_RAY_BUDGET
+            sky_rays = min(len(self.ff.alive) * 3 * s.sky_resolution ** 2, budget)
         self.estimated_seconds = estimate.seconds(P, s, elements=E, emitter_patches=len(self.emitter_patches),
-                                                  occluded=self.occlusion, children=children)
+                                                  occluded=self.occlusion, children=children,
+                                                  near=estimate.near_receivers(d, s, NEAR_MAX), sky_rays=sky_rays)
         pairs = len(self.emitter_patches) * len(self.ff.alive)
         # direct light: re-evaluated at every point (exact rows with penumbra rays), or, in scenes
         # too big for that, received by elements through exact rows with few shadow rays and
@@ -215,7 +220,8 @@ class Solver:
         alive = self.ff.alive[start:start + LIGHTS_SLICE]
         self._lights_at = start + LIGHTS_SLICE
         pts, nrm, off = m.rep[alive], d.e_normal[alive], self.ff.recv_offset[alive]
-        E_irr, E_sky = lights.lamp_and_sky_irradiance(m, pts, nrm, off, total=len(self.ff.alive))
+        budget = lights.SKY_RAY_BUDGET_GATHERED if self.plan.needs.get("final_gather") else lights.SKY_RAY_BUDGET
+        E_irr, E_sky = lights.lamp_and_sky_irradiance(m, pts, nrm, off, total=len(self.ff.alive), sky_budget=budget)
         if E_sky is not None:
             sky_flux = E_sky[:, :self.bands] * self.area[alive, None]
             self.emitted += sky_flux.sum(axis=0)
