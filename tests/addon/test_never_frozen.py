@@ -1,8 +1,9 @@
 """Never frozen (issue 16): the modal operator's steps (BakeJob.step) stay short through the whole
 bake, the lightmap phase included, with a progress fraction, the phase's name and an ETA; the solve
 runs in a thread of its own while the main thread polls, even through a solver step of seconds; Esc
-during the solve ends it after that step, and Esc during the lightmaps keeps what was written and
-the report names what was not."""
+during the solve ends it within the step under way (the contact refinement too, whose steps are
+short), and Esc during the lightmaps keeps what was written and the report names what was not."""
+import functools
 import os
 import signal
 import subprocess
@@ -121,15 +122,20 @@ def test_esc_during_the_texels_writes_no_lightmap(build, tmp_path):
     assert "Radiosity" in bpy.data.objects["Room"].data.color_attributes
 
 
-# -- the solve in its own thread: a scene whose contact refinement is one solver step of seconds
+# -- the solve in its own thread, through solver steps of seconds and a contact refinement of seconds
 
 POLL_CPU = 0.2       # the main thread's CPU time per poll (the issue's budget)
 LONG_STEP = 0.3      # a solver step at least this long: the worker is "mid-step" for the test
 
 
+def _long_worker_steps(monkeypatch, seconds):
+    # the worker asks each solver step for `seconds`, as one sweep over a large scene's patches takes
+    monkeypatch.setattr(bake, "SolveWorker", functools.partial(SolveWorker, seconds=seconds))
+
+
 def _contact_room(build):
     """A room with four boxes standing on its floor: at draft the contact refinement along their
-    feet runs as one solver step (seconds); a loose tolerance keeps the shooting before it short."""
+    feet takes seconds; a loose tolerance keeps the shooting before it short."""
     build.box_room("Room", size=(4.0, 4.0, 3.0), material=build.material("Wall", base=(0.6, 0.5, 0.4)))
     for i in range(4):
         build.cube(f"Box{i}", (0.6 + 0.7 * i, 0.8, 0.25), 0.25, material=build.material(f"Box{i}", base=(0.3, 0.5, 0.7)))
@@ -145,8 +151,9 @@ def _poll(tick, job):
     return done, time.thread_time() - c0, time.perf_counter() - w0
 
 
-def test_the_solve_runs_beside_the_ui_and_gives_the_plain_solve(build):
+def test_the_solve_runs_beside_the_ui_and_gives_the_plain_solve(build, monkeypatch):
     settings = _contact_room(build)
+    _long_worker_steps(monkeypatch, 1.0)
     job = bake.BakeJob(bpy.context.scene, target="VERTEX", settings=settings, background=True)
     tick = operators.BakeTicker(job)
     cpu, wall, mid_step, previews, t0 = [], [], 0, 0, time.perf_counter()
@@ -164,8 +171,8 @@ def test_the_solve_runs_beside_the_ui_and_gives_the_plain_solve(build):
         time.sleep(operators.STEP_SECONDS)   # Blender's timer: the UI's own time between events
     report = job.finish()
     assert not report.cancelled
-    assert job.solver.stage_seconds["refinement"] > 1.0, job.solver.stage_seconds   # the long step
-    assert mid_step >= 5, "the main thread was not polled while the worker was inside the refinement"
+    assert job.solver.stage_seconds["refinement"] > 1.0, job.solver.stage_seconds
+    assert mid_step >= 5, "the main thread was not polled while the worker was inside a long step"
     assert max(cpu) < POLL_CPU, f"a poll took {max(cpu):.3f} s of the main thread's CPU"
     assert max(wall) < LONGEST, f"a poll took {max(wall):.3f} s"
     assert previews > 0   # the live preview reached the mesh while solving
@@ -179,13 +186,14 @@ def test_the_solve_runs_beside_the_ui_and_gives_the_plain_solve(build):
     assert np.array_equal(job.result.face_radiance_back, expected.face_radiance_back)
 
 
-def test_esc_inside_a_long_solver_step_ends_after_it(build):
+def test_esc_inside_a_long_solver_step_ends_it_early(build, monkeypatch):
     settings = _contact_room(build)
+    _long_worker_steps(monkeypatch, 5.0)
     job = bake.BakeJob(bpy.context.scene, target="VERTEX", settings=settings, background=True)
     tick = operators.BakeTicker(job)
     t0 = time.perf_counter()
 
-    while job.solve_thread is None or job.solve_thread.in_step_for < LONG_STEP:   # the refinement
+    while job.solve_thread is None or job.solve_thread.in_step_for < LONG_STEP:
         assert not tick(), "the solve ended before its long step"
         assert time.perf_counter() - t0 < 120
         time.sleep(0.01)
@@ -204,14 +212,45 @@ def test_esc_inside_a_long_solver_step_ends_after_it(build):
     waited = time.perf_counter() - t_cancel
     assert worker.steps <= steps + 1, "the worker went on stepping after Esc"
     assert not job.stopping and max(cpu) < POLL_CPU
-    # the rest of the refinement, no more: the step that was running when Esc came
-    assert waited < job.solver.stage_seconds.get("refinement", 0.0) + 1.0
+    # the solver sees the cancel within its step: the piece of work under way, not the rest of the 5 s
+    assert waited < 2.5, f"Esc waited {waited:.1f} s"
     if waited > 0.3:
         assert stopping_polls > 0, "the UI was not polled while the worker finished its step"
     report = job.finish()
     assert report.cancelled and report.ok
     assert report.stats["shots"] > 0
     assert "Radiosity" in bpy.data.objects["Room"].data.color_attributes   # the partial result is kept
+
+
+def test_the_refinement_runs_in_short_steps_and_esc_there_keeps_a_whole_solution(build):
+    """The contact refinement (seconds here) runs in solver steps of about the worker's 0.1 s, its
+    stage in the status text; Esc inside it ends the solve at the next step, keeping the solution
+    before the refinement pass under way, balanced."""
+    settings = _contact_room(build)
+    job = bake.BakeJob(bpy.context.scene, target="VERTEX", settings=settings, background=True)
+    tick = operators.BakeTicker(job)
+    t0 = time.perf_counter()
+    longest, polls = 0.0, 0
+    while "(refinement)" not in job.message or polls < 10:
+        assert not tick(), "the solve ended before the refinement had run ten polls"
+        if "(refinement)" in job.message:
+            polls += 1
+            longest = max(longest, job.solve_thread.in_step_for)
+        assert time.perf_counter() - t0 < 120
+        time.sleep(operators.STEP_SECONDS)
+    assert longest < LONGEST, f"a solver step inside the refinement ran {longest:.2f} s"
+    worker, t_cancel = job.solve_thread, time.perf_counter()
+    job.cancel()
+    while not tick():
+        assert time.perf_counter() - t0 < 120
+        time.sleep(operators.STEP_SECONDS)
+    assert time.perf_counter() - t_cancel < 2.0 and not worker.running
+    report = job.finish()
+    assert report.cancelled and report.ok and "Radiosity" in bpy.data.objects["Room"].data.color_attributes
+    st = report.stats
+    emitted = np.asarray(st["emitted"], float)
+    balance = emitted - np.asarray(st["absorbed"]) - np.asarray(st["escaped"]) - np.asarray(st["unsent"])
+    assert np.max(np.abs(balance) / emitted) < 1e-9
 
 
 def test_an_error_in_the_solve_thread_is_raised_on_the_main_thread(build):
@@ -276,5 +315,5 @@ def test_ctrl_c_stops_the_batch_command_at_a_step(build, tmp_path):
     stderr = b"".join(err).decode("utf-8", "replace")
     assert proc.returncode == 1 and "Traceback" not in stderr, stderr[-2000:]
     assert stderr.rstrip().splitlines()[-1].endswith("radiosity-bake: error: cancelled: nothing saved"), repr(stderr[-600:])
-    assert time.perf_counter() - t_int < 30    # one step (the refinement at most), not the whole bake
+    assert time.perf_counter() - t_int < 30    # at the next step, not the whole bake
     assert not (tmp_path / "room_radiosity" / "room.blend").exists()

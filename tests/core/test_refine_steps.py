@@ -102,3 +102,20 @@ def test_cancel_in_the_second_pass_keeps_the_first(one_pass):
     # and it is usable like a full result
     L = r.radiance_at([[1.0, 1.0, 0.0]], [0])
     assert np.all(np.isfinite(L)) and np.all(L > 0)
+
+
+def test_a_cancel_from_another_thread_ends_a_long_step_early():
+    # the add-on's Esc: the main thread cancels while the solve's thread is inside step(seconds)
+    import threading
+    solver = rc.Solver(box_on_floor()[0], settings())
+    timer = threading.Timer(0.3, solver.cancel)
+    timer.start()
+    t0 = time.perf_counter()
+    try:
+        assert solver.step(30.0)
+    finally:
+        timer.cancel()
+    # within the piece of work under way (here an emitter's row, 0.1 s), not the rest of the solve (3 s)
+    assert time.perf_counter() - t0 < 1.3
+    r = solver.result()
+    assert r.stats["cancelled"] and energy_residual(r.stats) < 1e-12
