@@ -2,6 +2,7 @@
 
 Used by the Bake operator (stepping, through BakeJob) and by the batch command (run_bake).
 """
+import dataclasses
 import math
 import os
 import threading
@@ -109,6 +110,11 @@ class BakeJob:
             self._result, self._n_written = None, 0
             self._lightmap_steps, self._lm_progress, self._lm_outcome = None, None, None
             self._lm_t0, self._lm_phase, self._lm_fraction = 0.0, "", 0.0
+            # the colour attributes' evaluation after the solve (_iter_final): its steps when
+            # step() runs them, when it began, how far it is, and where a stop left it
+            self._final_steps, self._final_t0, self._final_fraction, self._final_progress = None, None, 0.0, None
+            self._final_stop = None   # ("solve" | "final", fraction done) once a stop interpolated the values
+            self._gathers, self.final_seconds = False, 0.0
             self._shown_fraction = 0.0
             self._worker = None   # the solve's thread (background bakes), from the end of the setup
             self.cancelled = False
@@ -175,6 +181,12 @@ class BakeJob:
         self.plan_before = ["Plan before the bake:", *plan_lines(self.solver.plan)]
         # the whole bake's estimate, from the counts the solver now knows and the lightmaps' texels
         self.estimate_before = float(getattr(self.solver, "estimated_seconds", 0.0) or 0.0) + self.lightmap_seconds
+        # the colour attributes' evaluation after it (minutes where the plan gathers at every corner):
+        # its share of the progress bar
+        self._gathers = bool(getattr(self.solver, "plan", None) and self.solver.plan.needs.get("final_gather"))
+        if self.writes_attributes:
+            self.final_seconds = scene_estimate.attribute_seconds(
+                self.writer.evaluations, getattr(self.settings, "gather_resolution", 0) if self._gathers else 0)
         if not in_thread:
             self._show_plan()
 
@@ -197,7 +209,7 @@ class BakeJob:
             raise self._setup_error
         self._show_plan()
         if not self.cancelled:
-            self._worker = SolveWorker(self.solver, preview=self._preview_values, final=self._final_values)
+            self._worker = SolveWorker(self.solver, preview=self._preview_values, final=self._iter_final)
         return False
 
     @property
@@ -244,15 +256,33 @@ class BakeJob:
         if self._lightmap_steps is not None:
             self.done = self._lightmap_step(seconds)
             return self.done
+        if self._final_steps is not None:
+            return self._final_step(seconds)
         try:
             solved = bool(self.solver.step(seconds=seconds))
         except rc.RadiosityError as e:
             raise BakeError(f"The solver stopped: {e}") from None
-        if solved and self.lightmap is not None:
-            self._start_lightmaps()   # the next steps unwrap, evaluate and write, a slice at a time
-            return False
-        self.done = solved
-        return self.done
+        if solved:   # the next steps evaluate the colour attributes, then the lightmaps, a slice at a time
+            self._final_steps = self._iter_final(self.solver)
+        return False
+
+    def _final_step(self, seconds):
+        """Advance the colour attributes' evaluation by about `seconds` (at least one of its steps);
+        at its end write them, then start the lightmaps or end the bake."""
+        t0 = time.perf_counter()
+        while True:
+            try:
+                next(self._final_steps)
+            except StopIteration as stop:
+                self._final_steps = None
+                self._write_attributes(*stop.value)
+                if self.lightmap is not None:
+                    self._start_lightmaps()
+                    return False
+                self.done = True
+                return True
+            if time.perf_counter() - t0 >= seconds:
+                return False
 
     def _poll_worker(self, seconds):
         """step() while the solve runs in its thread: True once it has ended, or after Esc."""
@@ -307,17 +337,52 @@ class BakeJob:
         except rc.RadiosityError as e:
             raise BakeError(f"The preview cannot be written: {e}") from None
 
-    def _final_values(self, solver):
+    def _iter_final(self, solver):
+        """The solve's end as a generator (run by the solve's thread, else by step()): the result and
+        the colour attributes' values, evaluated in the core's bounded steps (a final gather at every
+        corner takes minutes on a large scene) with a Progress between two; returns (result, values).
+        After cancel() it stops between two steps, or does not start, and interpolates the values
+        between elements instead (solver.result(preview=True): no gather rays, a second where the
+        gather takes minutes); where the plan does not gather, that is what it evaluates anyway."""
         try:
             result = solver.result()
-            return result, (self.writer.values(result) if self.writes_attributes else None)
+            if not self.writes_attributes:
+                return result, None
+            start, self._final_t0 = solver.progress, time.perf_counter()
+            steps, started = self.writer.iter_values(result), False
+            while not self.cancelled:
+                try:
+                    f = next(steps)
+                except StopIteration as stop:
+                    return result, stop.value
+                started = True
+                self._final_fraction = max(self._final_fraction, min(float(f), 1.0))
+                self._final_progress = self._final_report(start)
+                yield self._final_progress
+            steps.close()
+            if self._gathers:
+                self._final_stop = ("final" if started else "solve", self._final_fraction)
+            return result, self.writer.values(solver.result(preview=True))
         except rc.RadiosityError as e:
             raise BakeError(f"The result cannot be written: {e}") from None
+
+    def _final_report(self, start):
+        """The Progress of the colour attributes' evaluation: the solve's last, with this stage."""
+        n = self.writer.corners
+        done = min(int(round(self._final_fraction * n)), n)
+        stage = f"colour attributes{' (final gather)' if self._gathers else ''}: {done:,} of {n:,} corners"
+        spent = time.perf_counter() - self._final_t0
+        f = self._final_fraction
+        # from the phase's own pace once it has one, else from its estimate
+        eta = spent / f * (1 - f) if f > 0.02 else max(self.final_seconds - spent, 0.0)
+        return dataclasses.replace(start, elapsed=start.elapsed + spent, stage=stage, eta=eta)
 
     def _solver_progress(self):
         # while the thread solves, the progress it posted after its last step: the solver's arrays
         # are its own then (a step may be resizing them)
-        return self._worker.progress if self._worker is not None else self.solver.progress
+        if self._worker is not None:
+            return self._worker.progress
+        return self._final_progress if self._final_progress is not None else self.solver.progress
 
     @property
     def fraction(self):
@@ -327,20 +392,24 @@ class BakeJob:
             return 1.0
         if not self._set_up:
             return 0.0
-        solve_share = self._solve_share()
+        solve_share, final_share = self._shares()
         if self._lightmap_steps is not None:
-            f = min(solve_share + (1 - solve_share) * self._lm_fraction, 0.999)
+            done = solve_share + final_share
+            f = min(done + (1 - done) * self._lm_fraction, 0.999)
+        elif self._final_t0 is not None:
+            f = min(solve_share + final_share * self._final_fraction, 0.999)
         else:
             f = solve_share * self._solve_fraction()
         # the unsent energy can rise for a while (refinement adds elements): the bar never goes back
         self._shown_fraction = max(self._shown_fraction, float(f))
         return self._shown_fraction
 
-    def _solve_share(self):
-        if self.lightmap is None:
-            return 1.0
+    def _shares(self):
+        """The solve's and the colour attributes' shares of the bar (the lightmaps have the rest)."""
         solve = max(float(getattr(self.solver, "estimated_seconds", 0.0) or 0.0), 0.1)
-        return solve / (solve + max(self.lightmap_seconds, 0.1))
+        lightmaps = max(self.lightmap_seconds, 0.1) if self.lightmap is not None else 0.0
+        total = solve + self.final_seconds + lightmaps
+        return solve / total, self.final_seconds / total
 
     def _solve_fraction(self):
         p = self._solver_progress()
@@ -362,18 +431,23 @@ class BakeJob:
                 return spent / f * (1 - f)
             return max(self.lightmap_seconds - spent, 0.0)
         eta = getattr(self._solver_progress(), "eta", None)
+        if eta is not None and self._final_t0 is None:
+            eta += self.final_seconds
         if eta is not None and self.lightmap is not None:
             eta += self.lightmap_seconds
         return eta
 
     @property
     def phase(self):
-        """'setup', 'solve', 'lightmaps' or 'done': what the progress bar is following."""
+        """'setup', 'solve', 'attributes' (the colour attributes' evaluation after the solve),
+        'lightmaps' or 'done': what the progress bar is following."""
         if self.done:
             return "done"
         if not self._set_up:
             return "setup"
-        return "lightmaps" if self._lightmap_steps is not None else "solve"
+        if self._lightmap_steps is not None:
+            return "lightmaps"
+        return "attributes" if self._final_t0 is not None else "solve"
 
     @property
     def message(self):
@@ -382,8 +456,15 @@ class BakeJob:
         if self._lightmap_steps is not None:
             return f"Radiosity lightmaps: {self._lm_phase}, {self._lm_fraction:.0%}{report.eta_text(self.eta)}"
         if self.stopping:
+            if self._final_t0 is not None and self._gathers:
+                return ("Radiosity: stopped, writing the colour attributes interpolated between elements "
+                        "(no final gather)")
             return "Radiosity: cancelling after the current step, keeping the result so far"
         p = self._solver_progress()
+        if self._final_t0 is not None:
+            stage = getattr(p, "stage", "")
+            stage = stage if stage.startswith("colour") else "colour attributes"
+            return f"Radiosity {stage}{report.eta_text(self.eta)}"
         eta = self.eta
         stage = getattr(p, "stage", "")
         long_step = self._worker.in_step_for if self._worker is not None else 0.0
@@ -394,7 +475,8 @@ class BakeJob:
     def preview(self):
         """Write the current partial solution to the attributes (the viewport shows it); nothing for
         a lightmap-only bake (it writes no attributes)."""
-        if not self.writes_attributes or not self._set_up or self._lightmap_steps is not None or self.done:
+        if not self.writes_attributes or not self._set_up or self._lightmap_steps is not None or self.done \
+                or self._final_t0 is not None:   # the final values are on their way
             return
         if self._worker is not None:   # the thread evaluates it between its steps; written here
             values = self._worker.take_preview()
@@ -416,13 +498,28 @@ class BakeJob:
         elif self.solver is not None and hasattr(self.solver, "cancel"):
             self.solver.cancel()  # the core then marks its stats as cancelled
 
+    def abandon(self):
+        """After cancel(), instead of finish() while nothing is written yet: end the bake without
+        writing (the baked copies go, the previews come back). True if it did; False once something
+        was written or the solve's thread still runs (finish() then keeps the result)."""
+        if self._result is not None or self._worker is not None or self.solver is None:
+            return False
+        if self._final_steps is not None:
+            self._final_steps.close()
+            self._final_steps = None
+        self._remove_copies()
+        self._restore_previews()
+        self.done = True
+        return True
+
     def finish(self):
         try:
             if self._worker is not None:   # finish() while the thread still solves: wait for it
                 self._worker.join()
                 self._take_worker_result()
-            if self._result is None:     # cancelled during the solve, or no lightmaps: write it now
-                self._write_attributes()
+            if self._result is None:     # cancelled during the solve or its final values: write them now
+                steps, self._final_steps = self._final_steps or self._iter_final(self.solver), None
+                self._write_attributes(*rc.stages.run(steps))
             result, n = self._result, self._n_written
             lm_lines, records = [], []
             if self.lightmap is not None:
@@ -441,6 +538,9 @@ class BakeJob:
         stats["cancelled"] = bool(self.cancelled or stats.get("cancelled", False))
         if self.lightmap is not None:
             stats["lightmaps"] = records
+        if self._gathers and self.writes_attributes:
+            # how much of the final gather the colour attributes got: 1 all of it, else interpolated
+            stats["final_gather_done"] = self._final_stop[1] if self._final_stop is not None else 1.0
         lines, warnings = self._report_lines(result, stats, seconds, lm_lines)
         report = BakeReport(ok=True, cancelled=stats["cancelled"], lines=lines, stats=stats, seconds=seconds,
                             warnings=warnings)
@@ -452,6 +552,14 @@ class BakeJob:
         """(lines, warnings) of the finished bake, in the words of report.py."""
         warnings = list(self.extraction.warnings) + list(self.writer.warnings) + list(self.preflight_warnings)
         warnings += report.solver_warnings(stats.get("warnings") or [], self.extraction, self.depsgraph)
+        notes = self.notes + list(self.writer.notes)
+        stop = self._final_stop
+        if stop is not None and stop[0] == "final":
+            warnings.append(f"Final gather stopped at {stop[1]:.0%} of the corners: the colour attributes are "
+                            "interpolated between elements, without its rays (bake again for the gathered ones)")
+        elif stop is not None:
+            notes.append("Colour attributes interpolated between elements: the final gather does not run on a "
+                         "cancelled solve")
         results = []
         if self.writes_attributes:
             n, back = stats["meshes_written"], self.writer.n_back
@@ -464,7 +572,7 @@ class BakeJob:
         if getattr(plan, "needs", None):
             plan_part = ["Plan (what each decision cost or saved):", *plan_lines(plan, stats)]
             stats["plan_reasons"] = dict(getattr(plan, "reasons", {}))
-        return report.assemble(head=self.extraction.lines, notes=self.notes + list(self.writer.notes),
+        return report.assemble(head=self.extraction.lines, notes=notes,
                                warnings=warnings, stats_lines=report.stat_lines(stats, self.quality, seconds),
                                plan=plan_part, results=results)
 
@@ -527,7 +635,9 @@ class BakeJob:
         line naming what was not."""
         if self._lightmap_steps is None:      # cancelled during the solve: no lightmap phase
             names = [ob.name for _c, ob in self.writer.targets]
-            return [], [f"Lightmaps not baked (cancelled during the solve): {report.names(names)}"]
+            during = "the final gather" if self._final_stop is not None and self._final_stop[0] == "final" \
+                else "the solve"
+            return [], [f"Lightmaps not baked (cancelled during {during}): {report.names(names)}"]
         if self._lm_outcome is None and not self.cancelled:
             while not self._lightmap_step(1.0):    # finish() before the phase ended: complete it
                 pass
@@ -627,10 +737,12 @@ def _plain(d):
 
 def run_bake(scene, *, quality=None, target=None, selected_only=None, progress=None,
              lightmap_dir=None, texel_density=None, lightmap_content=None, lightmap_atlas=None,
-             back_texels=None, on_plan=None):
+             back_texels=None, on_plan=None, keep_partial=True):
     """Bake `scene` to completion. progress(fraction, message) is called between steps; returning
-    False cancels, keeping the partial result. on_plan(lines) gets the solver's plan before the first
-    step. Raises BakeError for a scene that cannot be baked.
+    False cancels, keeping the partial result (keep_partial=False: a cancel before anything is
+    written ends there, writing nothing; the batch command saves nothing after Ctrl+C, and the
+    partial result's colour attributes would be seconds of work for nothing). on_plan(lines) gets
+    the solver's plan before the first step. Raises BakeError for a scene that cannot be baked.
     quality, target and selected_only default to the scene's settings (scene.radiosity). Targets
     LIGHTMAP and BOTH write lightmap images into lightmap_dir (default: the scene's Lightmap Folder,
     '//lightmaps' beside the saved .blend): with lightmap_atlas 'shared' a few images the objects
@@ -656,6 +768,9 @@ def run_bake(scene, *, quality=None, target=None, selected_only=None, progress=N
     while not job.step(0.1):
         if progress is not None and progress(job.fraction, job.message) is False:
             job.cancel()
+            if not keep_partial and job.abandon():
+                return BakeReport(ok=False, cancelled=True, lines=["Cancelled: nothing written"],
+                                  seconds=time.perf_counter() - job.t0)
             break
     report = job.finish()
     if progress is not None and not report.cancelled:

@@ -355,7 +355,8 @@ def _bake_and_save(args, pkg, source, output, save_blend, stem) -> list[str]:
             report = bake.run_bake(scene, quality=args.quality, target=args.target.upper(),
                                    progress=progress, lightmap_dir=output, texel_density=args.texel_density,
                                    lightmap_content=args.lightmap_content, lightmap_atlas=args.lightmap_atlas,
-                                   back_texels=True if args.back_texels else None, on_plan=_print_lines)
+                                   back_texels=True if args.back_texels else None, on_plan=_print_lines,
+                                   keep_partial=False)   # a cancelled bake is not saved: write nothing
     except bake.BakeError as ex:
         raise CliError(str(ex)) from None
     finally:

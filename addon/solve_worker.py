@@ -1,13 +1,15 @@
 """The solve on a thread of its own, so that Blender's main thread only polls and redraws.
 
-A single solver step can take seconds (a hemi-cube sweep over all patches, the final result's
-evaluation where the plan gathers); numpy and Embree release the GIL in their heavy work, so the UI stays
-live meanwhile. While the thread runs, only it touches the solver: between two steps it posts what
-the main thread may read (the progress, a preview's values when asked, and at the end the result),
+A single solver step can take seconds (a hemi-cube sweep over all patches); numpy and Embree
+release the GIL in their heavy work, so the UI stays live meanwhile. The final result's evaluation
+(minutes where the plan gathers at every corner) runs here too, in steps, with its own progress.
+While the thread runs, only it touches the solver: between two steps it posts what the main thread
+may read (the progress, a preview's values when asked, and at the end the result),
 and the main thread never reads the solver's arrays, which a step may be resizing. bpy data is never
 touched here: the main thread writes what the worker posts.
 """
 import dataclasses
+import inspect
 import threading
 import time
 
@@ -17,6 +19,9 @@ PREVIEW_SHARE = 4.0   # solve time between two previews, in units of a preview's
 class SolveWorker:
     """Steps `solver` until it has finished or stop() is called, then calls final(solver) once.
 
+    final may return a generator (the evaluation of the final result in bounded steps): the worker
+    runs it here, posting each Progress it yields as `progress`, and its return value is the final
+    value; it is the generator's to see a stop (stopped) between its steps and decide what to keep.
     preview(solver) -> values is called between steps after request_preview(); take_preview()
     hands the values to the main thread. An exception in a step, a preview or the final call ends
     the thread; poll() raises it on the main thread."""
@@ -62,11 +67,27 @@ class SolveWorker:
                     with self._lock:
                         self._preview_values, self._preview_wanted = values, False
             if self._final is not None:
-                self.final_value = self._final(solver)
+                value = self._final(solver)
+                if inspect.isgenerator(value):
+                    value = self._run_final(value)
+                self.final_value = value
         except Exception as e:  # noqa: BLE001  (handed to the main thread, which words it for the user)
             self.error = e
         finally:
             self.step_started = None
+
+    def _run_final(self, steps):
+        while True:
+            self.step_started = time.perf_counter()
+            try:
+                progress = next(steps)
+            except StopIteration as stop:
+                return stop.value
+            finally:
+                self.step_started = None
+            if dataclasses.is_dataclass(progress):
+                with self._lock:
+                    self._progress, self._progress_at = progress, time.perf_counter()
 
     # -- the main thread
     def poll(self):
@@ -107,6 +128,11 @@ class SolveWorker:
         with self._lock:
             values, self._preview_values = self._preview_values, None
         return values
+
+    @property
+    def stopped(self):
+        """True once stop() was called (a final generator checks it between its steps)."""
+        return self._stop
 
     def stop(self):
         """Esc: the worker stops after its current step (the solver is told at once, so a step that

@@ -10,7 +10,7 @@ import bpy
 import numpy as np
 from mathutils.bvhtree import BVHTree
 
-from . import albedo
+from . import albedo, rc
 from .extract import foreach
 
 FRONT = "Radiosity"
@@ -91,9 +91,48 @@ class Writer:
     def values(self, result):
         """The corners' colours from `result`, for store(). No bpy data: a solve's own thread may
         evaluate them while Blender's main thread stays live."""
-        front = self._evaluate(result, +1, [t for t in self.targets])
-        back = self._evaluate(result, -1, [t for t in self.targets if t[0].two_sided])
+        return rc.stages.run(self.iter_values(result))
+
+    def iter_values(self, result):
+        """values() in steps: a generator that yields the fraction of the corners' evaluations done
+        (front, back and textured corners, by their point counts) after each of the core's bounded
+        steps (Result.iter_evaluate: a final gather at 10^5-10^6 corners takes minutes, and a caller
+        reports progress and may stop between steps), and returns what values() returns."""
+        total, done = max(self.evaluations, 1), 0
+
+        def share(steps, n):   # a core generator's fractions as the fraction of all evaluations
+            nonlocal done
+            while True:
+                try:
+                    f = next(steps)
+                except StopIteration as stop:
+                    done += n
+                    return stop.value
+                yield (done + float(f) * n) / total
+
+        front = yield from self._evaluate(result, +1, self._sides(+1), share)
+        back = yield from self._evaluate(result, -1, self._sides(-1), share)
         return front, back
+
+    def _sides(self, side):
+        return list(self.targets) if side > 0 else [t for t in self.targets if t[0].two_sided]
+
+    @property
+    def corners(self):
+        """The corners values() colours: every target's front, and the back of two-sided ones."""
+        return sum(len(self._samples[id(c)][0]) for side in (1, -1) for c, _ob in self._sides(side))
+
+    @property
+    def evaluations(self):
+        """The points values() evaluates: the corners on a face, and the textured ones once more
+        (their irradiance)."""
+        n = 0
+        for side in (1, -1):
+            for c, _ob in self._sides(side):
+                n += int(np.count_nonzero(self._samples[id(c)][2]))
+                if id(c) in self._texture:
+                    n += int(np.count_nonzero(self._texture[id(c)][0]))
+        return n
 
     def store(self, values):
         """Write (or rewrite) the attributes from values(); returns the number of meshes written."""
@@ -114,23 +153,24 @@ class Writer:
             mesh.update()
         return len(self.targets)
 
-    def _evaluate(self, result, side, targets):
-        # One radiance_at call for all meshes: a single vectorised point location.
+    def _evaluate(self, result, side, targets, share):
+        # Generator (its steps forwarded by share): one evaluation for all meshes, a single
+        # vectorised point location.
         if not targets:
             return {}
         samples = [self._samples[id(c)] for c, _ob in targets]
         points = np.concatenate([s[0] for s in samples])
         faces = np.concatenate([s[1] for s in samples])
         valid = np.concatenate([s[2] for s in samples])
-        rgba = _sample(result, points, faces, valid, side)
+        rgba = yield from _sample(result, points, faces, valid, side, share)
         out, start = {}, 0
         for (c, _ob), s in zip(targets, samples):
             out[id(c)] = rgba[start:start + len(s[0])]
             start += len(s[0])
-        self._texture_corners(result, side, targets, out)
+        yield from self._texture_corners(result, side, targets, out, share)
         return out
 
-    def _texture_corners(self, result, side, targets, out):
+    def _texture_corners(self, result, side, targets, out, share):
         # A face's element reflects its texture's average; a corner shows the texture where it
         # lies: its albedo x the irradiance there / pi, plus what the face emits (one core call).
         textured = [(c, self._samples[id(c)], self._texture[id(c)]) for c, _ob in targets if id(c) in self._texture]
@@ -139,7 +179,8 @@ class Writer:
             return
         points = np.concatenate([s[0][t[0]] for _c, s, t in textured])
         faces = np.concatenate([s[1][t[0]] for _c, s, t in textured])
-        irradiance, visible = result.evaluate(points, faces, side, quantity="irradiance")
+        irradiance, visible = yield from share(result.iter_evaluate(points, faces, side, quantity="irradiance"),
+                                               len(points))
         start = 0
         for c, _s, (mask, rho, emission) in textured:
             k = len(rho)
@@ -188,12 +229,14 @@ def _corner_samples(chunk, mesh):
     return points, faces + chunk.faces.start, valid
 
 
-def _sample(result, points, faces, valid, side):
+def _sample(result, points, faces, valid, side, share):
+    # generator: radiance_at's values (evaluate()'s first), in the core's steps
     out = np.zeros((len(points), 4), np.float32)
     out[:, 3] = 1.0
     if valid.any():
-        rad = np.asarray(result.radiance_at(points[valid], faces[valid], side=side), np.float64)
-        out[valid, :3] = np.nan_to_num(rad, nan=0.0, posinf=0.0, neginf=0.0)
+        rad, _visible = yield from share(result.iter_evaluate(points[valid], faces[valid], side=side),
+                                         int(np.count_nonzero(valid)))
+        out[valid, :3] = np.nan_to_num(np.asarray(rad, np.float64), nan=0.0, posinf=0.0, neginf=0.0)
     return out
 
 
