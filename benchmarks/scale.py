@@ -6,6 +6,7 @@ Cycles at the same points at equal error, measured side by side in the same run.
     .venv/bin/python benchmarks/scale.py --quick             # subsets of 1k and 4k triangles, draft, 120 s each
     .venv/bin/python benchmarks/scale.py --rungs subset-1000,real --presets draft --max-seconds 900
     .venv/bin/python benchmarks/scale.py --bake-cli          # also `radiosity-bake` on the real scene's .blend
+    .venv/bin/python benchmarks/scale.py --bake-cli-lightmap # and its lightmaps at --texel-density 4
 
 Rungs (benchmarks/scale_scenes.py): subset-N, the N triangles of the real scene nearest its centre
 (1k, 4k, 16k, 64k: growth); real, pybullet_data's samurai_monastry.obj (124,789 triangles, sun + sky);
@@ -170,27 +171,32 @@ def cycles_for(scene_name, samples, timeout, tessellate=0):
     return data
 
 
-def bake_cli(max_seconds, quality="draft"):
-    """`radiosity-bake scene.blend --quality Q --target vertex` on the real scene, end to end."""
+def bake_cli(max_seconds, quality="draft", target="vertex", extra=()):
+    """`radiosity-bake scene.blend --quality Q --target T [extra]` on the real scene, end to end."""
     import tempfile
     tmp = tempfile.mkdtemp(prefix="scale_cli_")
     blend = os.path.join(tmp, "monastery.blend")
     code = f"import sys; sys.path.insert(0, {HERE!r}); import scale_scenes as ss; ss.write_blend(ss.real_scene(), {blend!r})"
     subprocess.run([sys.executable, "-c", code], check=True, capture_output=True)
     exe = os.path.join(os.path.dirname(sys.executable), "radiosity-bake")
+    args = ["--quality", quality, "--target", target, *extra]
+    base = dict(quality=quality, target=target, args=" ".join(args))
     t0 = time.perf_counter()
     try:
-        out = subprocess.run(["/usr/bin/time", "-f", "MAXRSS %M", exe, blend, "--quality", quality, "--target", "vertex",
+        out = subprocess.run(["/usr/bin/time", "-f", "MAXRSS %M", exe, blend, *args,
                               "--output", os.path.join(tmp, "out")], capture_output=True, text=True,
                              timeout=max_seconds)
         dt = time.perf_counter() - t0
         rss = [l for l in out.stderr.splitlines() if l.startswith("MAXRSS")]
-        return dict(quality=quality, seconds=dt, exit=out.returncode, peak_mb=int(rss[-1].split()[1]) / 1024 if rss else None,
-                    tail=(out.stdout.strip().splitlines() or [""])[-1][:200])
+        lines = out.stdout.strip().splitlines()
+        took = [l for l in lines if l.startswith("Time:")]
+        return dict(base, seconds=dt, exit=out.returncode, peak_mb=int(rss[-1].split()[1]) / 1024 if rss else None,
+                    tail=(lines or [""])[-1][:200], estimate=(took[-1][:200] if took else ""),
+                    stderr=out.stderr.strip().splitlines()[-1][:300] if out.returncode and out.stderr.strip() else "")
     except subprocess.TimeoutExpired:
-        return dict(quality=quality, seconds=time.perf_counter() - t0, exit="timeout", peak_mb=None, tail="")
+        return dict(base, seconds=time.perf_counter() - t0, exit="timeout", peak_mb=None, tail="", estimate="")
     except FileNotFoundError:
-        return dict(quality=quality, seconds=0.0, exit="no /usr/bin/time or radiosity-bake", peak_mb=None, tail="")
+        return dict(base, seconds=0.0, exit="no /usr/bin/time or radiosity-bake", peak_mb=None, tail="", estimate="")
 
 
 def fmt(v, spec=".1f"):
@@ -254,6 +260,8 @@ def main():
     ap.add_argument("--no-cycles", action="store_true")
     ap.add_argument("--bake-cli", action="store_true", help="also time radiosity-bake --quality draft --target vertex "
                     "on the real scene's .blend")
+    ap.add_argument("--bake-cli-lightmap", action="store_true", help="also time radiosity-bake --quality draft "
+                    "--target lightmap --texel-density 4 on the real scene's .blend")
     ap.add_argument("--out", default=os.path.join(HERE, "results", "scale.md"))
     ap.add_argument("--one", nargs=3, metavar=("RUNG", "PRESET", "SECONDS"))
     a = ap.parse_args()
@@ -280,7 +288,11 @@ def main():
             rows.append(row)
             print(json.dumps({k: v for k, v in row.items() if k != "warnings"}), flush=True)
             report(a, rows, cycles, None, rungs, presets, max_s, t_start)
-    cli = bake_cli(2 * max_s + 300) if a.bake_cli else None
+    cli = []
+    if a.bake_cli:
+        cli.append(bake_cli(2 * max_s + 300))
+    if a.bake_cli_lightmap:
+        cli.append(bake_cli(2 * max_s + 300, target="lightmap", extra=("--texel-density", "4")))
     report(a, rows, cycles, cli, rungs, presets, max_s, t_start, final=True)
 
 
@@ -318,10 +330,10 @@ def report(a, rows, cycles, cli, rungs, presets, max_s, t_start, final=False):
     if refs:
         md += ["", "Radiance's own noise on the reference points (nRMS of its standard error): "
                + ", ".join(f"{k} {v:.2%}" for k, v in refs.items()) + "."]
-    if cli:
-        md += ["", f"`radiosity-bake monastery.blend --quality {cli['quality']} --target vertex` (the real scene written "
-               f"by scale_scenes.write_blend), end to end: {cli['seconds']:.1f} s, exit {cli['exit']}, peak "
-               f"{fmt(cli['peak_mb'], '.0f')} MB. Last line: `{cli['tail']}`"]
+    for c in cli or []:
+        md += ["", f"`radiosity-bake monastery.blend {c['args']}` (the real scene written by scale_scenes.write_blend), "
+               f"end to end: {c['seconds']:.1f} s, exit {c['exit']}, peak {fmt(c['peak_mb'], '.0f')} MB. "
+               f"Its report: `{c['estimate']}`. Last line: `{c['tail']}`" + (f" stderr: `{c['stderr']}`" if c.get('stderr') else "")]
     warn = {}
     for r in rows:
         for w in r.get("warnings", []) or []:

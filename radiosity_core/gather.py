@@ -19,6 +19,10 @@ from . import hemicube
 # where two faces' element grids meet without shared vertices
 TURN = 0.3819660112501051
 BATCH_RAYS = 2_000_000
+# receivers at one point share its gather when their normals lie within this of the point's normal:
+# what their hemispheres see beyond the point's horizon (a sliver of cosine weight near their own
+# horizon, under 2 % at this angle) is taken as the rest of their hemisphere sees
+SHARE_ANGLE = np.radians(12.0)
 
 
 def _directions(resolution):
@@ -37,15 +41,25 @@ def _frames(N):
     return t1, np.cross(N, t1)
 
 
-def incident_radiance(model, seen, points, normals, offsets, resolution):
+def incident_radiance(model, seen, points, normals, offsets, resolution, receivers=None):
     """Cosine-weighted mean radiance (N,3) arriving at each point from the elements it sees (`seen`:
-    a SeenRadiance) and from the sky where a ray escapes: the
-    point's irradiance over pi, without what the caller evaluates exactly (lamps, sun, exact
-    emitters)."""
+    a SeenRadiance) and from the sky where a ray escapes: the point's irradiance over pi, without
+    what the caller evaluates exactly (lamps, sun, exact emitters).
+
+    receivers: (point index (M,), unit normals (M,3)) for receivers at those points that face
+    their own way, each within SHARE_ANGLE of its point's normal (the corners of a faceted surface
+    around one vertex). The point's rays are cast once and each receiver weighs them by its own
+    cosine (what lies below its own horizon counts nothing); returns (M,3) for the receivers."""
     d, w = _directions(resolution)
     K = len(d)
+    # each ray's solid angle (its cosine-weighted share over its cosine about the point's normal)
+    omega = w / d[:, 2]
     disc, caster = model.disc, model.caster
-    out = np.zeros((len(points), 3))
+    out = np.zeros((len(points) if receivers is None else len(receivers[0]), 3))
+    if receivers is not None:
+        at, rn = receivers
+        order = np.argsort(at, kind="stable")
+        bounds = np.searchsorted(at[order], np.arange(0, len(points) + 1))
     step = max(1, BATCH_RAYS // K)
     for s in range(0, len(points), step):
         P = points[s:s + step] + offsets[s:s + step]
@@ -61,7 +75,18 @@ def incident_radiance(model, seen, points, normals, offsets, resolution):
             h = _on_plane(caster.tri_verts[t_later], o[ray], dirs[ray])
             np.add.at(L, ray, through * _seen_at(disc, seen, t_later, h, dirs[ray]))
         L += escape * model.sky[None, :]
-        out[s:s + step] = np.einsum("nkc,k->nc", L.reshape(len(P), K, 3), w)
+        L = L.reshape(len(P), K, 3)
+        if receivers is None:
+            out[s:s + step] = np.einsum("nkc,k->nc", L, w)
+            continue
+        r = order[bounds[s]:bounds[min(s + step, len(points))]]
+        local = at[r] - s
+        # each receiver's normal in its point's frame; its cosine-weighted share of each ray
+        n_loc = np.stack([np.einsum("ij,ij->i", rn[r], t1[local]), np.einsum("ij,ij->i", rn[r], t2[local]),
+                          np.einsum("ij,ij->i", rn[r], N[local])], axis=1)
+        W = np.maximum(n_loc @ d.T, 0.0) * omega[None, :]
+        W /= np.maximum(W.sum(axis=1, keepdims=True), 1e-300)
+        out[r] = np.einsum("rk,rkc->rc", W, L[local])
     return out
 
 

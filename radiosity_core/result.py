@@ -149,22 +149,40 @@ class Result:
         of_site = of_site.reshape(-1)
         S = len(site)
         yield 0.0
-        E_in = np.zeros((S, 3)) if self._gathers else None
         direct = np.zeros((S, 3))
         buried = np.zeros(S, bool)
-        rays_per_site = 6 + (len(gather._directions(solver.settings.gather_resolution)[1]) if self._gathers else 0)
-        chunk = max(256, self.RAYS_PER_STEP // rays_per_site)
-        seen = self._seen_radiance() if self._gathers else None
+        K = len(gather._directions(solver.settings.gather_resolution)[1]) if self._gathers else 0
+        work = (6 + K) * S          # until the buried sites, which gather nothing, are known
+        chunk = max(256, self.RAYS_PER_STEP // 6)
         for a in range(0, S, chunk):
             s_ = site[a:a + chunk]
-            if self._gathers:
-                E_in[a:a + chunk] = gather.incident_radiance(m, seen, p[s_], normal[s_], off[s_],
-                                                            solver.settings.gather_resolution)
-            if quantity != "indirect":
-                direct[a:a + chunk] = self._direct_at(p[s_], normal[s_], off[s_], shadow_samples)
             if solver.occlusion:
                 buried[a:a + chunk] = m.buried_points(p[s_] + off[s_], normal[s_])
-            yield min(a + chunk, S) / S
+            lit = np.flatnonzero(~buried[a:a + chunk])
+            if quantity != "indirect" and lit.size:
+                direct[a + lit] = self._direct_at(p[s_[lit]], normal[s_[lit]], off[s_[lit]], shadow_samples)
+            yield 6 * min(a + chunk, S) / work
+        if self._gathers:
+            # buried sites (the insides of closed parts, the backs of walls) read 0: no gather
+            live = np.flatnonzero(~buried)
+            first, group, N0 = self._gather_points(q[ok][site[live]], normal[site[live]])
+            G = len(first)
+            work = 6 * S + K * G
+            seen = self._seen_radiance()
+            lift = np.zeros(G)
+            np.maximum.at(lift, group, m.eps[e[site[live]]])      # clear of every member's own surface
+            chunk = max(256, self.RAYS_PER_STEP // K)
+            by_group = np.argsort(group, kind="stable")
+            bounds = np.searchsorted(group[by_group], np.arange(0, G + chunk, chunk))
+            E_in = np.zeros((S, 3))
+            for i, a in enumerate(range(0, G, chunk)):
+                g = np.arange(a, min(a + chunk, G))
+                mine = by_group[bounds[i]:bounds[i + 1]]
+                rep = site[live[first[g]]]
+                E_in[live[mine]] = gather.incident_radiance(m, seen, p[rep], N0[g], lift[g][:, None] * N0[g],
+                                                            solver.settings.gather_resolution,
+                                                            receivers=(group[mine] - a, normal[site[live[mine]]]))
+                yield (6 * S + min(a + chunk, G) * K) / work
         if self._gathers:
             E_in = E_in[of_site]
             indirect = np.pi * E_in if quantity == "irradiance" else m.rho[e] * E_in
@@ -185,6 +203,28 @@ class Result:
         out[ok] = L
         visible[ok] = vis
         return out, visible
+
+    @staticmethod
+    def _gather_points(q, normal):
+        """Where the final gather casts its rays, for sites at normalised points q facing `normal`:
+        the sites at one point (the corners of the faces around a vertex) share one gather when
+        their normals lie within gather.SHARE_ANGLE of their mean, each weighing its rays by its
+        own cosine; a site beyond that (a crease) gathers alone. Returns (first site of each
+        gather (G,), the gather of each site (S,), each gather's normal (G,3))."""
+        pos = np.round(q * 1e7).astype(np.int64)
+        _, at = np.unique(pos, axis=0, return_inverse=True)
+        at = at.reshape(-1)
+        mean = np.zeros((at.max() + 1, 3))
+        np.add.at(mean, at, normal)
+        mean /= np.maximum(np.linalg.norm(mean, axis=1, keepdims=True), 1e-300)
+        alone = np.einsum("ij,ij->i", normal, mean[at]) < np.cos(gather.SHARE_ANGLE)
+        key = np.column_stack([pos, np.where(alone, np.arange(len(q)), -1)])
+        _, first, group = np.unique(key, axis=0, return_index=True, return_inverse=True)
+        group = group.reshape(-1)
+        N0 = np.zeros((len(first), 3))
+        np.add.at(N0, group, normal)
+        N0 /= np.maximum(np.linalg.norm(N0, axis=1, keepdims=True), 1e-300)
+        return first, group, N0
 
     def _seen_radiance(self):
         """What each element shows a gathering point (gather.SeenRadiance): its outgoing radiance, less the

@@ -23,7 +23,8 @@ from .settings import Settings
 from .stages import Progress, Stages
 
 
-LIGHTS_SLICE = 32768   # elements whose direct light one step computes
+LIGHTS_SLICE = 32768   # elements whose direct light one step computes, at most
+LIGHTS_STEP_RAYS = 1_000_000   # sky rays one step of the lights stage casts, at most (its slices give the same answer)
 
 
 class Solver:
@@ -217,8 +218,10 @@ class Solver:
         (a slice per step, so that a scene of 10^5 elements does not freeze its caller)."""
         m, d = self.model, self.model.disc
         start = self._lights_at
-        alive = self.ff.alive[start:start + LIGHTS_SLICE]
-        self._lights_at = start + LIGHTS_SLICE
+        n = LIGHTS_SLICE if not np.any(m.sky > 0) else \
+            int(np.clip(LIGHTS_STEP_RAYS // (3 * self.settings.sky_resolution ** 2), 256, LIGHTS_SLICE))
+        alive = self.ff.alive[start:start + n]
+        self._lights_at = start + n
         pts, nrm, off = m.rep[alive], d.e_normal[alive], self.ff.recv_offset[alive]
         budget = lights.SKY_RAY_BUDGET_GATHERED if self.plan.needs.get("final_gather") else lights.SKY_RAY_BUDGET
         E_irr, E_sky = lights.lamp_and_sky_irradiance(m, pts, nrm, off, total=len(self.ff.alive), sky_budget=budget)

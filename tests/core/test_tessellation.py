@@ -189,3 +189,40 @@ def test_corners_at_one_point_of_a_flat_surface_share_one_gather():
     result.radiance_at(pts[:1], mesh.first_face + around[:1])
     assert shared == solver.model.caster.rays - one        # as many rays as for one corner
     np.testing.assert_array_equal(L, np.repeat(L[:1], len(L), axis=0))
+
+
+def test_corners_of_a_faceted_surface_share_a_gather_and_keep_their_own_light():
+    """On a gently curved floor (its triangles' normals a few degrees apart), the corners around a
+    vertex share one gather (rays cast once), each weighing the rays by its own cosine: within
+    1.5 % of what each corner reads when gathered alone, and not all equal (each keeps its own
+    tilt toward the lamp and the walls)."""
+    s = rc.Scene()
+    white = s.add_material(reflectance=(0.6,) * 3)
+    room, box = _quads()
+    for q in room[1:] + box:
+        s.add_mesh(*_grid(q, 8), material=white)
+    V, T = _grid(room[0], 8)
+    V = V.copy()
+    V[:, 2] += 0.15 * np.cos(np.pi * (V[:, 0] - 2) / 4) * np.cos(np.pi * (V[:, 1] - 2) / 4)
+    floor = s.meshes[-1].first_face + len(s.meshes[-1].polygons) if s.meshes else 0
+    s.add_mesh(V, T, material=white)
+    s.add_point_light((1.0, 3.0, 2.5), power=(300.0,) * 3)
+    solver = rc.Solver(s, rc.Settings.preset("draft"))
+    while not solver.step(1.0):
+        pass
+    result = solver.result()
+    assert result.plan.needs["final_gather"]
+    n = np.cross(V[T[:, 1]] - V[T[:, 0]], V[T[:, 2]] - V[T[:, 0]])
+    n /= np.linalg.norm(n, axis=1, keepdims=True)
+    v = int(np.argmin(np.linalg.norm(V[:, :2] - [1.0, 3.0], axis=1)))
+    around = np.flatnonzero((T == v).any(axis=1))
+    angle = np.degrees(np.arccos(np.clip(n[around] @ n[around].mean(0) / np.linalg.norm(n[around].mean(0)), -1, 1)))
+    assert len(around) >= 4 and 0.5 < angle.max() < 12, angle
+    pts = np.repeat(V[v][None], len(around), axis=0)
+    rays = solver.model.caster.rays
+    shared = result.radiance_at(pts, floor + around)
+    cast = solver.model.caster.rays - rays
+    alone = np.array([result.radiance_at(pts[i:i + 1], floor + around[i:i + 1])[0] for i in range(len(around))])
+    assert cast < 1.5 * (solver.model.caster.rays - rays - cast) / len(around)
+    np.testing.assert_allclose(shared, alone, rtol=0.015)
+    assert np.ptp(shared[:, 0]) > 1e-4 * shared[:, 0].mean()
