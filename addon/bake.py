@@ -179,14 +179,17 @@ class BakeJob:
         # what the solver will simulate and why, known before the first shot (the panel shows it
         # while the bake runs; the batch command prints it first)
         self.plan_before = ["Plan before the bake:", *plan_lines(self.solver.plan)]
-        # the whole bake's estimate, from the counts the solver now knows and the lightmaps' texels
-        self.estimate_before = float(getattr(self.solver, "estimated_seconds", 0.0) or 0.0) + self.lightmap_seconds
-        # the colour attributes' evaluation after it (minutes where the plan gathers at every corner):
-        # its share of the progress bar
+        # the colour attributes' evaluation after the solve (minutes where the plan gathers at every
+        # corner): its share of the progress bar
         self._gathers = bool(getattr(self.solver, "plan", None) and self.solver.plan.needs.get("final_gather"))
         if self.writes_attributes:
-            self.final_seconds = scene_estimate.attribute_seconds(
-                self.writer.evaluations, getattr(self.settings, "gather_resolution", 0) if self._gathers else 0)
+            self.final_seconds = scene_estimate.attribute_seconds(self.writer.evaluations, self.settings,
+                                                                  self._gathers, rc.estimate)
+        # the whole bake's estimate: the setup already spent, then the solve from the counts the
+        # solver now knows, the colour attributes' evaluation and the lightmaps' texels
+        stage = getattr(self.solver, "stage_seconds", {}) or {}
+        self.estimate_before = float(stage.get("setup", 0.0)) \
+            + float(getattr(self.solver, "estimated_seconds", 0.0) or 0.0) + self.final_seconds + self.lightmap_seconds
         if not in_thread:
             self._show_plan()
 

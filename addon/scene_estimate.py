@@ -17,15 +17,10 @@ def lightmap_seconds(texels, objects):
     return SECONDS_PER_OBJECT * objects + SECONDS_PER_TEXEL * texels
 
 
-# The colour attributes' evaluation after the solve casts rays at every corner: a few for the direct
-# light and burial, and where the plan gathers, one per hemi-cube direction (3 x resolution^2).
-SECONDS_PER_RAY = 3e-7      # the core's pace on 2 cores (Result.RAYS_PER_STEP: 10^6 rays a step of 0.3 s)
-RAYS_PER_POINT = 6
-
-
-def attribute_seconds(points, gather_resolution=0):
-    """The evaluation's time at `points` corners (gather_resolution 0: no final gather)."""
-    return SECONDS_PER_RAY * points * (RAYS_PER_POINT + 3 * gather_resolution ** 2)
+def attribute_seconds(points, settings, gathers, est):
+    """The colour attributes' evaluation at `points` corners after the solve (the core's estimate:
+    a few rays per corner, and where the plan gathers, a hemi-cube's)."""
+    return est.evaluation_seconds(points, settings, gathers)
 
 
 # -- the whole bake, before it starts (the panel's estimate) -----------------------------------------

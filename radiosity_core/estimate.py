@@ -39,10 +39,10 @@ TIME_COEFFICIENTS = (0.001524, 1.225e-06, 8.417e-07, 9.316e-07)   # t_patch, t_p
 GATHER_COEFFICIENTS = (1.5e-3, 3.1e-7)   # t_gather_patch, t_gather_pair (s): measured, see above
 # measured on the real scene (benchmarks/results/scale_real.md), not fitted: each where a large
 # scene spends time that the Cornell box's rows never show
-NEAR_RECEIVER_SECONDS = 1.3e-5   # per row and near receiver beyond the Cornell box's
-CORNELL_NEAR = 3.0               # near receivers per row the fit already holds, per near_field^2 x epp^2
+NEAR_RECEIVER_SECONDS = 9.6e-6   # per patch and near receiver beyond the Cornell box's
+CORNELL_NEAR = 100.0             # near receivers per row on the Cornell box (88-121 over the presets)
 SKY_RAY_SECONDS = 4.5e-7         # per sky ray of the lights stage
-GATHER_RAY_SECONDS = 6.0e-7      # per final-gather ray at an output point
+POINT_RAY_SECONDS = 6.0e-7       # per ray at an output point (final gather, burial, direct light)
 
 
 def preset_of(settings):
@@ -115,31 +115,18 @@ def refinement_seconds(patches, settings, children):
 
 def seconds(patches, settings, elements=None, emitter_patches=1, occluded=True, children=0, near=0.0, sky_rays=0):
     """Estimated solve time (s) on this machine for a scene of these counts; `children`: the
-    elements contact refinement will make; near: receivers per row with exact near-field factors
-    beyond the Cornell box's (near_receivers); sky_rays: the lights stage's sky rays."""
+    elements contact refinement will make; near: the mean receivers per row with exact near-field
+    factors (FormFactors.mean_near_receivers), of which the fit's per-patch constant holds the
+    Cornell box's CORNELL_NEAR; sky_rays: the lights stage's sky rays."""
     if elements is None:
         elements = patches * settings.elements_per_patch ** 2
     return float(np.dot(time_terms(patches, elements, emitter_patches, occluded, settings), TIME_COEFFICIENTS)) \
         + refinement_seconds(patches, settings, children) \
-        + patches * near * NEAR_RECEIVER_SECONDS * occluded + sky_rays * SKY_RAY_SECONDS
+        + patches * max(0.0, near - CORNELL_NEAR) * NEAR_RECEIVER_SECONDS * occluded + sky_rays * SKY_RAY_SECONDS
 
 
-def near_receivers(disc, settings, cap):
-    """Receivers per row that get exact near-field factors, beyond the Cornell box's: the elements
-    on one side (half of them on a two-sided scene) within near_field patch sizes of a patch, on
-    the scene's mean density, up to `cap` (formfactors.NEAR_MAX). The Cornell box's own (its
-    elements within that disc, about 3 near_field^2 elements per patch side) are in the fitted
-    per-patch constant."""
-    area = float(disc.e_area[disc.e_side > 0].sum())
-    front = int((disc.e_side > 0).sum())
-    if area <= 0 or not front:
-        return 0.0
-    r = settings.near_field * float(np.median(disc.p_size))
-    n = min(cap, front * np.pi * r * r / area)
-    return max(0.0, n - CORNELL_NEAR * settings.near_field ** 2 * settings.elements_per_patch ** 2)
-
-
-def gather_seconds(points, settings):
-    """Estimated time (s) of the final gather at `points` output points (corners, texels)."""
-    K = 3 * settings.gather_resolution ** 2
-    return points * K * GATHER_RAY_SECONDS
+def evaluation_seconds(points, settings, gathers):
+    """Estimated time (s) of Result.evaluate at `points` output points (corners, texels): the burial
+    probes and direct light's rays at each, and where the plan gathers (gathers), a hemi-cube's."""
+    rays = 6 + (3 * settings.gather_resolution ** 2 if gathers else 0)
+    return points * rays * POINT_RAY_SECONDS

@@ -434,9 +434,7 @@ class FormFactors:
         Re = max(8, int(round(R / np.sqrt(len(eyes)))) // 2 * 2)
         ids_hc, F_hc, hit_frac, black_frac, rays, cast = self._cast_hemicubes(j, Re, eyes, rng)
         # near receivers: exact factors
-        if self._grid is None:
-            self._grid = PointGrid(m.rep[self.alive], max(float(np.median(s.near_field * d.p_size)), 1e-9))
-        near = self._in_front(j, self.alive[self._grid.within(self.p_origin[j], s.near_field * d.p_size[j])])
+        near = self._near(j)
         if near.size > NEAR_MAX:
             # a finely tessellated neighbourhood: the nearest receivers get exact factors, the rest
             # the hemi-cube's (the proximity error falls off with distance; the cost must not grow
@@ -479,6 +477,22 @@ class FormFactors:
         if self.s.near_elements:
             row.near = near_field.resolve(self, j, row.ids, row.F, near)
         return self._with_beyond(row, beyond)
+
+    def _near(self, j):
+        """The receivers within near_field patch sizes of patch j, in front of it."""
+        d, s = self.d, self.s
+        if self._grid is None:
+            self._grid = PointGrid(self.m.rep[self.alive], max(float(np.median(s.near_field * d.p_size)), 1e-9))
+        return self._in_front(j, self.alive[self._grid.within(self.p_origin[j], s.near_field * d.p_size[j])])
+
+    def mean_near_receivers(self, sample=64):
+        """The mean number of near receivers per row (up to NEAR_MAX) over `sample` patches spread
+        through the patch list: what a row's exact near field costs, known before any row is built."""
+        P = len(self.d.p_area)
+        if not P:
+            return 0.0
+        js = np.unique(np.linspace(0, P - 1, min(sample, P)).astype(int))
+        return float(np.mean([min(NEAR_MAX, len(self._near(int(j)))) for j in js]))
 
     @staticmethod
     def _far_scale(ids_hc, F_hc, near, F_near, target):

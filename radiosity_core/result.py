@@ -183,7 +183,6 @@ class Result:
                                                             solver.settings.gather_resolution,
                                                             receivers=(group[mine] - a, normal[site[live[mine]]]))
                 yield (6 * S + min(a + chunk, G) * K) / work
-        if self._gathers:
             E_in = E_in[of_site]
             indirect = np.pi * E_in if quantity == "irradiance" else m.rho[e] * E_in
         else:

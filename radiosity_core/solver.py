@@ -13,7 +13,7 @@ from collections import OrderedDict
 import numpy as np
 
 from . import estimate, lights
-from .formfactors import NEAR_MAX, FormFactors, per_band
+from .formfactors import FormFactors, per_band
 from .analysis import analyze_model
 from .model import Model
 from .near_field import SweepCorrection
@@ -89,7 +89,7 @@ class Solver:
             sky_rays = min(len(self.ff.alive) * 3 * s.sky_resolution ** 2, budget)
         self.estimated_seconds = estimate.seconds(P, s, elements=E, emitter_patches=len(self.emitter_patches),
                                                   occluded=self.occlusion, children=children,
-                                                  near=estimate.near_receivers(d, s, NEAR_MAX), sky_rays=sky_rays)
+                                                  near=self.ff.mean_near_receivers(), sky_rays=sky_rays)
         pairs = len(self.emitter_patches) * len(self.ff.alive)
         # direct light: re-evaluated at every point (exact rows with penumbra rays), or, in scenes
         # too big for that, received by elements through exact rows with few shadow rays and

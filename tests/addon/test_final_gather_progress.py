@@ -192,3 +192,21 @@ def test_ctrl_c_of_the_batch_command_during_the_final_gather_writes_nothing(buil
     assert asked and time.perf_counter() - asked[0] < 1.0
     assert report.cancelled and not report.ok
     assert not any(writeback.FRONT in ob.data.color_attributes for ob in bpy.data.objects if ob.type == "MESH")
+
+
+def test_the_time_estimate_before_the_bake_counts_the_final_gather(build):
+    """The report's 'estimated before the bake' is the whole bake's: the setup already spent, the
+    solve, and where the plan gathers, the evaluation of every corner (the core's
+    estimate.evaluation_seconds), so that on a scene of many small faces it no longer leaves out
+    half the time; the same evaluation without the gather is estimated at a few rays a corner."""
+    _batch_settings(build)
+    report = bake.run_bake(bpy.context.scene, target="VERTEX")
+    assert report.ok and report.stats["plan"]["final_gather"]
+    settings = rc.Settings.preset("draft")
+    # every written mesh's corners, front sides only: a lower bound of what was evaluated
+    corners = sum(len(ob.data.loops) for ob in bpy.data.objects
+                  if ob.type == "MESH" and writeback.FRONT in ob.data.color_attributes)
+    assert corners > 3000
+    assert rc.estimate.evaluation_seconds(1000, settings, True) > 20 * rc.estimate.evaluation_seconds(1000, settings, False)
+    assert report.stats["estimate_before"] >= report.stats["stage_seconds"]["setup"] + report.stats["estimated_seconds"] \
+        + rc.estimate.evaluation_seconds(corners, settings, True)
