@@ -20,6 +20,7 @@ import numpy as np
 
 from .contact import on_segment
 from . import parts
+from .stages import run
 from .mesh import patch_sizes
 
 COS_SMOOTH = np.cos(np.radians(30.0))
@@ -27,7 +28,13 @@ BORDER_MAX_M = 2
 
 
 class CornerValues:
-    def __init__(self, d, area, values):
+    def __init__(self, d, area, values, steps=False):
+        """steps=True: build nothing yet; iter_build() then builds in a few steps (seconds each on
+        10^5 elements), yielding between them."""
+        if not steps:
+            run(self.iter_build(d, area, values))
+
+    def iter_build(self, d, area, values):
         E = len(d.e_area)
         ncorner = np.where(d.e_nv == 4, 4, 3)
         ce, ck = np.nonzero(np.arange(4)[None, :] < ncorner[:, None])
@@ -35,20 +42,25 @@ class CornerValues:
         sides, on_line = _contact_sides(d, ce, d.e_verts[ce, ck])
         keys = np.column_stack([d.e_mesh[ce], d.e_side[ce], d.e_material[ce], pos])
         group = parts.row_ids(*keys.T)
+        yield
         self._groups(d, area, ce, group, sides)
+        yield
         mean = self._mean(values[ce])
         nxt = np.where(ck + 1 < ncorner[ce], ck + 1, 0)
         prv = np.where(ck > 0, ck - 1, ncorner[ce] - 1)
         # corners where the angles of the elements meeting there do not close around them: on a
         # surface's border, or hanging inside a coarser element's edge
         opened = self._angle_sum(d, ce, ck, nxt, prv) < 2 * np.pi - 1e-3
+        yield
         edges = _Edges(d, ce, ck, nxt) if opened.any() else None
+        yield
         # a shelf hides half the sky from the wall under it; a ceiling darkens toward the wall it meets
         bends = on_line | self._on_border(ce, ck, prv, opened & (patch_sizes(d)[d.e_patch[ce]] <= BORDER_MAX_M), edges)
         if bends.any():
             # there a corner takes the value that keeps its element's linear profile through the
             # element's mean and its inner corners, not the mean itself (a halo an element wide)
             mean[bends] = self._mean(_extrapolated(values, mean, ce, ncorner, bends))[bends]
+        yield
         hanging = opened & ~bends & (area[ce] > 0)
         if hanging.any():
             mean = self._conforming(edges, mean, ce, ck, prv, hanging, area)

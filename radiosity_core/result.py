@@ -168,7 +168,9 @@ class Result:
             first, group, N0 = self._gather_points(q[ok][site[live]], normal[site[live]])
             G = len(first)
             work = 6 * S + K * G
-            seen = self._seen_radiance()
+            for _ in self._iter_seen_radiance():    # seconds on 10^5 elements: in steps too
+                yield 6 * S / work
+            seen = self._seen
             lift = np.zeros(G)
             np.maximum.at(lift, group, m.eps[e[site[live]]])      # clear of every member's own surface
             chunk = max(256, self.RAYS_PER_STEP // K)
@@ -225,17 +227,20 @@ class Result:
         N0 /= np.maximum(np.linalg.norm(N0, axis=1, keepdims=True), 1e-300)
         return first, group, N0
 
-    def _seen_radiance(self):
-        """What each element shows a gathering point (gather.SeenRadiance): its outgoing radiance, less the
-        emission of emitters whose direct light _direct_at evaluates exactly at the point."""
-        if self._seen is None:
-            d = self._model.disc
-            seen = self.element_radiance.copy()
-            if self._solver.exact_emitters:
-                exact = np.isin(d.e_patch, np.fromiter(self._solver.exact_emitters, np.int64))
-                seen[exact] -= self._model.emit[exact]
-            self._seen = gather.SeenRadiance(d, CornerValues(d, self.element_area, np.maximum(seen, 0.0)).cv)
-        return self._seen
+    def _iter_seen_radiance(self):
+        """Build, in steps, what each element shows a gathering point (self._seen, a
+        gather.SeenRadiance): its outgoing radiance, less the emission of emitters whose direct
+        light _direct_at evaluates exactly at the point."""
+        if self._seen is not None:
+            return
+        d = self._model.disc
+        seen = self.element_radiance.copy()
+        if self._solver.exact_emitters:
+            exact = np.isin(d.e_patch, np.fromiter(self._solver.exact_emitters, np.int64))
+            seen[exact] -= self._model.emit[exact]
+        corners = CornerValues(d, self.element_area, np.maximum(seen, 0.0), steps=True)
+        yield from corners.iter_build(d, self.element_area, np.maximum(seen, 0.0))
+        self._seen = gather.SeenRadiance(d, corners.cv)
 
     def _direct_at(self, p, n, off, shadow_samples=None):
         """Direct radiance factor at points: sum over exact emitter patches of L_e x F, plus the

@@ -226,3 +226,28 @@ def test_corners_of_a_faceted_surface_share_a_gather_and_keep_their_own_light():
     assert cast < 1.5 * (solver.model.caster.rays - rays - cast) / len(around)
     np.testing.assert_allclose(shared, alone, rtol=0.015)
     assert np.ptp(shared[:, 0]) > 1e-4 * shared[:, 0].mean()
+
+
+def test_outputs_are_evaluated_in_steps_that_give_the_same_light(monkeypatch):
+    """Result.iter_evaluate yields between bounded steps (the corner values the gather reads are
+    built in steps too), its fractions never go back and end at 1, and it returns what one
+    evaluate() call does."""
+    s, pts = scene(8), floor_points()
+    faces = _faces_at(s, pts)
+    solver = rc.Solver(s, rc.Settings.preset("draft"))
+    while not solver.step(1.0):
+        pass
+    whole = solver.result().evaluate(pts, faces)
+    monkeypatch.setattr(rc.Result, "RAYS_PER_STEP", 3000)
+    steps = solver.result().iter_evaluate(pts, faces)
+    fractions = []
+    while True:
+        try:
+            fractions.append(next(steps))
+        except StopIteration as stop:
+            stepped = stop.value
+            break
+    assert len(fractions) >= 7 and fractions[-1] == pytest.approx(1.0)   # the corner values in 6 steps
+    assert all(b >= a for a, b in zip(fractions, fractions[1:]))
+    np.testing.assert_array_equal(stepped[0], whole[0])
+    np.testing.assert_array_equal(stepped[1], whole[1])
