@@ -138,7 +138,8 @@ class BakeJob:
         densities, warnings, texels = preflight.texel_budget(self.writer.targets, self._asked_density, o["max_size"],
                                                              back_texels=self._back_texels)
         o["densities"] = densities
-        self.lightmap_seconds = scene_estimate.lightmap_seconds(texels, len(self.writer.targets))
+        self.lightmap_seconds = self._lightmap_base = scene_estimate.lightmap_seconds(texels, len(self.writer.targets))
+        self._lightmap_texels = texels
         preflight.check_uv_room(self.writer.targets, (lightmap_bake.UV_NAME, lightmap_bake.UV_BACK_NAME),
                                 back_texels=self._back_texels)
         return warnings
@@ -185,6 +186,10 @@ class BakeJob:
         if self.writes_attributes:
             self.final_seconds = scene_estimate.attribute_seconds(self.writer.evaluations, self.settings,
                                                                   self._gathers, rc.estimate)
+        if getattr(self, "_lightmap_texels", 0):
+            # each texel is evaluated at least once (where the plan gathers, a hemi-cube's rays)
+            self.lightmap_seconds = self._lightmap_base + scene_estimate.attribute_seconds(
+                self._lightmap_texels, self.settings, self._gathers, rc.estimate)
         # the whole bake's estimate: the setup already spent, then the solve from the counts the
         # solver now knows, the colour attributes' evaluation and the lightmaps' texels
         stage = getattr(self.solver, "stage_seconds", {}) or {}
