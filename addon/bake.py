@@ -184,12 +184,11 @@ class BakeJob:
         # corner): its share of the progress bar
         self._gathers = bool(getattr(self.solver, "plan", None) and self.solver.plan.needs.get("final_gather"))
         if self.writes_attributes:
-            self.final_seconds = scene_estimate.attribute_seconds(self.writer.evaluations, self.settings,
-                                                                  self._gathers, rc.estimate)
+            self.final_seconds = rc.estimate.evaluation_seconds(self.writer.evaluations, self.settings, self._gathers)
         if getattr(self, "_lightmap_texels", 0):
             # each texel is evaluated at least once (where the plan gathers, a hemi-cube's rays)
-            self.lightmap_seconds = self._lightmap_base + scene_estimate.attribute_seconds(
-                self._lightmap_texels, self.settings, self._gathers, rc.estimate)
+            self.lightmap_seconds = self._lightmap_base + rc.estimate.evaluation_seconds(
+                self._lightmap_texels, self.settings, self._gathers)
         # the whole bake's estimate: the setup already spent, then the solve from the counts the
         # solver now knows, the colour attributes' evaluation and the lightmaps' texels
         stage = getattr(self.solver, "stage_seconds", {}) or {}

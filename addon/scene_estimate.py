@@ -17,12 +17,6 @@ def lightmap_seconds(texels, objects):
     return SECONDS_PER_OBJECT * objects + SECONDS_PER_TEXEL * texels
 
 
-def attribute_seconds(points, settings, gathers, est):
-    """The colour attributes' evaluation at `points` corners after the solve (the core's estimate:
-    a few rays per corner, and where the plan gathers, a hemi-cube's)."""
-    return est.evaluation_seconds(points, settings, gathers)
-
-
 # -- the whole bake, before it starts (the panel's estimate) -----------------------------------------
 _cache = {}   # signature -> Estimate: the panel redraws often, an extraction is not free
 

@@ -28,13 +28,18 @@ BORDER_MAX_M = 2
 
 
 class CornerValues:
-    def __init__(self, d, area, values, steps=False):
-        """steps=True: build nothing yet; iter_build() then builds in a few steps (seconds each on
-        10^5 elements), yielding between them."""
-        if not steps:
-            run(self.iter_build(d, area, values))
+    def __init__(self, d, area, values):
+        run(self._iter_build(d, area, values))
 
-    def iter_build(self, d, area, values):
+    @classmethod
+    def iter_new(cls, d, area, values):
+        """CornerValues built in a few steps (seconds each on 10^5 elements): a generator that
+        yields between them and returns the instance."""
+        self = cls.__new__(cls)
+        yield from self._iter_build(d, area, values)
+        return self
+
+    def _iter_build(self, d, area, values):
         E = len(d.e_area)
         ncorner = np.where(d.e_nv == 4, 4, 3)
         ce, ck = np.nonzero(np.arange(4)[None, :] < ncorner[:, None])

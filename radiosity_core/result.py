@@ -238,8 +238,7 @@ class Result:
         if self._solver.exact_emitters:
             exact = np.isin(d.e_patch, np.fromiter(self._solver.exact_emitters, np.int64))
             seen[exact] -= self._model.emit[exact]
-        corners = CornerValues(d, self.element_area, np.maximum(seen, 0.0), steps=True)
-        yield from corners.iter_build(d, self.element_area, np.maximum(seen, 0.0))
+        corners = yield from CornerValues.iter_new(d, self.element_area, np.maximum(seen, 0.0))
         self._seen = gather.SeenRadiance(d, corners.cv)
 
     def _direct_at(self, p, n, off, shadow_samples=None):

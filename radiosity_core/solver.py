@@ -83,10 +83,9 @@ class Solver:
         self.emitted += emit_flux.sum(axis=0)
         self.emitter_patches = np.flatnonzero(np.bincount(d.e_patch, weights=emit_flux.sum(1), minlength=P) > 0)
         children = contact_children(d, self.area, s.contact_refine) if self.plan.needs["refinement"] else 0
-        sky_rays = 0
-        if np.any(m.sky > 0):
-            budget = lights.SKY_RAY_BUDGET_GATHERED if self.plan.needs.get("final_gather") else lights.SKY_RAY_BUDGET
-            sky_rays = min(len(self.ff.alive) * 3 * s.sky_resolution ** 2, budget)
+        # the lights stage's sky rays for all elements (fewer where the final gather sees the sky itself)
+        self._sky_budget = lights.SKY_RAY_BUDGET_GATHERED if self.plan.needs.get("final_gather") else lights.SKY_RAY_BUDGET
+        sky_rays = min(len(self.ff.alive) * 3 * s.sky_resolution ** 2, self._sky_budget) if np.any(m.sky > 0) else 0
         self.estimated_seconds = estimate.seconds(P, s, elements=E, emitter_patches=len(self.emitter_patches),
                                                   occluded=self.occlusion, children=children,
                                                   near=self.ff.mean_near_receivers(), sky_rays=sky_rays)
@@ -223,8 +222,8 @@ class Solver:
         alive = self.ff.alive[start:start + n]
         self._lights_at = start + n
         pts, nrm, off = m.rep[alive], d.e_normal[alive], self.ff.recv_offset[alive]
-        budget = lights.SKY_RAY_BUDGET_GATHERED if self.plan.needs.get("final_gather") else lights.SKY_RAY_BUDGET
-        E_irr, E_sky = lights.lamp_and_sky_irradiance(m, pts, nrm, off, total=len(self.ff.alive), sky_budget=budget)
+        E_irr, E_sky = lights.lamp_and_sky_irradiance(m, pts, nrm, off, total=len(self.ff.alive),
+                                                      sky_budget=self._sky_budget)
         if E_sky is not None:
             sky_flux = E_sky[:, :self.bands] * self.area[alive, None]
             self.emitted += sky_flux.sum(axis=0)

@@ -16,6 +16,7 @@ except Exception:  # noqa: BLE001 - any import failure means "no Embree here"
     HAVE_EMBREE = False
 
 BATCH = 1 << 20
+MAX_PANES = 8          # transmissive layers a ray may cross; a ray that meets more is taken as blocked
 # Embree releases the GIL while it traces: a batch split between threads runs on every core
 # (RADIOSITY_THREADS=1 keeps ray casting on the calling thread)
 THREADS = max(1, int(os.environ.get("RADIOSITY_THREADS", 0)) or min(os.cpu_count() or 1, 8))
@@ -28,7 +29,6 @@ def _pool():
     if _POOL is None:
         _POOL = ThreadPoolExecutor(THREADS, thread_name_prefix="radiosity-rays")
     return _POOL
-MAX_PANES = 8          # transmissive layers a ray may cross; a ray that meets more is taken as blocked
 
 
 class RayCaster:

@@ -67,6 +67,14 @@ def _faces_at(s, pts):
     return out
 
 
+def _converged(s, **overrides):
+    """A draft solver of scene `s`, stepped to the end (its model and caster stay at hand)."""
+    solver = rc.Solver(s, rc.Settings.preset("draft", **overrides))
+    while not solver.step(1.0):
+        pass
+    return solver
+
+
 @pytest.fixture(scope="module")
 def solves():
     pts = floor_points()
@@ -120,16 +128,12 @@ def test_a_preview_interpolates_where_the_result_gathers():
     light, bit for bit what the same solve gives with the gather off."""
     s, pts = scene(8), floor_points()
     faces = _faces_at(s, pts)
-    solver = rc.Solver(s, rc.Settings.preset("draft"))
-    while not solver.step(1.0):
-        pass
+    solver = _converged(s)
     gathered = solver.result().radiance_at(pts, faces)
     rays = solver.model.caster.rays
     preview = solver.result(preview=True).radiance_at(pts, faces)
     assert solver.model.caster.rays - rays < 10 * len(pts)   # shadow and burial probes only: no gather
-    plain = rc.Solver(s, rc.Settings.preset("draft", gather_resolution=0))
-    while not plain.step(1.0):
-        pass
+    plain = _converged(s, gather_resolution=0)
     np.testing.assert_array_equal(preview, plain.result().radiance_at(pts, faces))
     assert np.abs(gathered - preview).max() > 1e-3 * preview.max()
 
@@ -170,9 +174,7 @@ def test_corners_at_one_point_of_a_flat_surface_share_one_gather():
     one normal: the final gather is cast once for them (its rays are counted once), and they read the
     same light whichever triangle each belongs to."""
     s = scene(8)
-    solver = rc.Solver(s, rc.Settings.preset("draft"))
-    while not solver.step(1.0):
-        pass
+    solver = _converged(s)
     result = solver.result()
     assert result.plan.needs["final_gather"]
     mesh = s.meshes[0]                                     # the room's floor, as 8 x 8 x 2 triangles
@@ -207,9 +209,7 @@ def test_corners_of_a_faceted_surface_share_a_gather_and_keep_their_own_light():
     floor = s.meshes[-1].first_face + len(s.meshes[-1].polygons) if s.meshes else 0
     s.add_mesh(V, T, material=white)
     s.add_point_light((1.0, 3.0, 2.5), power=(300.0,) * 3)
-    solver = rc.Solver(s, rc.Settings.preset("draft"))
-    while not solver.step(1.0):
-        pass
+    solver = _converged(s)
     result = solver.result()
     assert result.plan.needs["final_gather"]
     n = np.cross(V[T[:, 1]] - V[T[:, 0]], V[T[:, 2]] - V[T[:, 0]])
@@ -234,9 +234,7 @@ def test_outputs_are_evaluated_in_steps_that_give_the_same_light(monkeypatch):
     evaluate() call does."""
     s, pts = scene(8), floor_points()
     faces = _faces_at(s, pts)
-    solver = rc.Solver(s, rc.Settings.preset("draft"))
-    while not solver.step(1.0):
-        pass
+    solver = _converged(s)
     whole = solver.result().evaluate(pts, faces)
     monkeypatch.setattr(rc.Result, "RAYS_PER_STEP", 3000)
     steps = solver.result().iter_evaluate(pts, faces)
