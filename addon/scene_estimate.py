@@ -1,14 +1,12 @@
-"""How long this scene's bake will take, before it starts: the solve from the core's fitted model
-(radiosity_core.estimate) on this scene's counts, the lightmap phase from its estimated texels.
+"""How long this scene's bake will take, before it starts: the core's fitted model
+(radiosity_core.estimate) on the counts the core plans for this scene (radiosity_core.plan_estimate:
+patches, elements, near receivers, sky rays, whether it gathers at the outputs), the outputs'
+evaluation at their corners and texels, and the lightmap phase from its estimated texels.
 
 The lightmap phase costs a child process per object for the unwrap, then a fixed time per texel
 (evaluated against the solution with several samples, stitched, written): the two constants below
 are measured on the add-on's own test scenes on a 2-core machine and are only a guide.
 """
-import math
-
-import numpy as np
-
 SECONDS_PER_OBJECT = 0.25
 SECONDS_PER_TEXEL = 6e-6
 
@@ -22,19 +20,29 @@ _cache = {}   # signature -> Estimate: the panel redraws often, an extraction is
 
 
 class Estimate:
-    def __init__(self, solve_seconds, lightmap_seconds, error, patches, triangles):
+    """The bake's time before it starts, in the parts the bake's own estimate has once set up: the
+    solver's setup, the solve, the colour attributes' evaluation, the lightmap phase."""
+
+    def __init__(self, solve_seconds, lightmap_seconds, error, patches, triangles, *, setup_seconds=0.0,
+                 attribute_seconds=0.0, elements=0, gathers=False):
         self.solve_seconds, self.lightmap_seconds = solve_seconds, lightmap_seconds
         self.error, self.patches, self.triangles = error, patches, triangles
+        self.setup_seconds, self.attribute_seconds = setup_seconds, attribute_seconds
+        self.elements, self.gathers = elements, gathers
 
     @property
     def seconds(self):
-        return self.solve_seconds + self.lightmap_seconds
+        return self.setup_seconds + self.solve_seconds + self.attribute_seconds + self.lightmap_seconds
 
     @property
     def text(self):
         err = f"about {self.error:.1%} error, " if self.error is not None else ""
-        lm = f" + lightmaps {self.lightmap_seconds:.0f} s" if self.lightmap_seconds >= 0.5 else ""
-        return f"This scene: {err}about {_seconds(self.seconds)} (solve {_seconds(self.solve_seconds)}{lm})"
+        parts = [f"solve {_seconds(self.setup_seconds + self.solve_seconds)}"]
+        if self.attribute_seconds >= 0.5:
+            parts.append(f"colours {_seconds(self.attribute_seconds)}")
+        if self.lightmap_seconds >= 0.5:
+            parts.append(f"lightmaps {_seconds(self.lightmap_seconds)}")
+        return f"This scene: {err}about {_seconds(self.seconds)} ({' + '.join(parts)})"
 
 
 def _seconds(s):
@@ -49,45 +57,53 @@ def signature(scene):
                 for ob in scene.objects)
     adv = tuple(getattr(props, n) for n in ("use_advanced", "element_size", "patch_size", "hemicube_resolution",
                                             "tolerance", "method", "contact_refine"))
-    return (props.quality, props.target, props.texel_density, props.lightmap_max_size, adv, obs)
+    return (props.quality, props.target, props.selection, props.texel_density, props.lightmap_max_size, adv, obs)
 
 
 def cached(scene):
     return _cache.get(signature(scene))
 
 
-def _estimate(extraction, settings, lightmaps, est, preflight):
-    """The bake's time on this extraction: the core's fitted model (radiosity_core.estimate.seconds)
-    on the patch and element counts the mesher would make (each object's faces cut at the preset's
-    patch size, no patch under the scene's area / max_patches), plus the lightmap phase from its
-    texels (lightmaps: (targets, density_of, max_size) or None); the error is the model's."""
-    chunks = [c for c in extraction.chunks if len(c.tris)]
-    areas = np.array([preflight.surface_area(c) for c in chunks])
-    total = float(areas.sum()) or 1.0
-    floor = math.sqrt(total / settings.max_patches) if settings.max_patches else 0.0
-    patches, emitters = 0.0, 0.0
-    for c, area in zip(chunks, areas):
-        w = np.asarray(c.world)
-        extent = float(np.linalg.norm(w.max(axis=0) - w.min(axis=0))) / math.sqrt(2) if len(w) else 1.0
-        size = max(settings.patch_size or settings.patch_fraction * extent, floor, 1e-9)
-        n = max(len(c.tris) / 2.0, area / (size * size))   # a quad is two triangles, one patch at least
-        n *= 2 if c.two_sided else 1
-        patches += n
-        emission = np.asarray(extraction.face_emission)[c.faces.start:c.faces.stop] if len(c.faces) else []
-        if len(emission) and np.max(emission) > 0:
-            emitters += n / (2 if c.two_sided else 1)
-    m = settings.elements_per_patch
-    if settings.element_size and settings.patch_size:
-        m = max(1, int(round(settings.patch_size / settings.element_size)))
-    solve = est.seconds(int(patches), settings, elements=int(patches * m * m), emitter_patches=max(int(emitters), 1),
-                        occluded=True)
+def _estimate(extraction, settings, lightmaps, est, preflight, corners=0, plan=None):
+    """The bake's time on this extraction, priced as the bake prices it once the solver is built
+    (BakeJob._build_solver): the core's counts planned without building them (plan:
+    radiosity_core.plan_estimate; the patches and elements the mesher will make, its near
+    receivers and sky rays), then the setup, the solve (est.seconds), the evaluation at the
+    `corners` the colour attributes take and at the lightmaps' texels (est.evaluation_seconds: the
+    final gather's rays where the plan gathers), and the lightmap phase's own time (lightmaps:
+    (targets, density_of, max_size) or None). The error is the model's."""
+    plan = plan or _plan_module()
+    counts = plan.plan_counts(extraction.scene, settings)
     lm = 0.0
     if lightmaps is not None:
         targets, density_of, max_size = lightmaps
         _d, _w, texels = preflight.texel_budget(targets, density_of, max_size, hard=float("inf"))
-        lm = lightmap_seconds(texels, len(targets))
-    return Estimate(solve, lm, est.expected_error(settings, extraction.scene), int(patches),
-                    int(sum(len(c.tris) for c in chunks)))
+        lm = lightmap_seconds(texels, len(targets)) + est.evaluation_seconds(texels, settings, counts.gathers)
+    chunks = [c for c in extraction.chunks if len(c.tris)]
+    return Estimate(counts.solve_seconds(settings), lm, est.expected_error(settings, extraction.scene),
+                    counts.patches, int(sum(len(c.tris) for c in chunks)), setup_seconds=counts.setup_seconds(),
+                    attribute_seconds=est.evaluation_seconds(corners, settings, counts.gathers),
+                    elements=counts.elements, gathers=counts.gathers)
+
+
+def _plan_module():
+    import importlib
+    from . import rc
+    return importlib.import_module(".plan_estimate", rc.__name__)
+
+
+def _corners(chunks):
+    """The points the colour attributes are evaluated at (Writer.evaluations): each written mesh's
+    corners, its back's too where it is two-sided, textured ones once more."""
+    n = 0
+    for c in chunks:
+        if not (c.writable and len(c.faces)):
+            continue
+        ob = bpy_object(c.object_name)
+        loops = len(ob.data.loops) if ob is not None and ob.type == "MESH" and c.same_topology and not c.copy \
+            else len(c.world)
+        n += loops * (2 if c.two_sided else 1) * (2 if c.albedo is not None else 1)
+    return n
 
 
 def estimate_scene(scene):
@@ -96,7 +112,7 @@ def estimate_scene(scene):
     props = scene.radiosity
     settings = bake.settings_for(props, props.quality)
     depsgraph, view_layer = bake._depsgraph(scene)
-    ex = extract.extract(scene, depsgraph, view_layer=view_layer)
+    ex = extract.extract(scene, depsgraph, selected_only=props.selection == "SELECTED", view_layer=view_layer)
     try:
         lightmaps = None
         if props.target in ("LIGHTMAP", "BOTH"):
@@ -108,7 +124,8 @@ def estimate_scene(scene):
                 return own if own > 0 else props.texel_density
             lightmaps = (targets, density_of, props.lightmap_max_size)
         from . import preflight, rc
-        result = _estimate(ex, settings, lightmaps, rc.estimate, preflight)
+        corners = _corners(ex.chunks) if props.target in ("VERTEX", "BOTH") else 0
+        result = _estimate(ex, settings, lightmaps, rc.estimate, preflight, corners)
     finally:
         # the extraction made meshes for the baked copies a bake would create; the estimate makes none
         extract.discard_copy_meshes(ex.chunks)

@@ -61,3 +61,37 @@ def test_the_report_says_estimated_against_taken(build):
     line = next(line for line in report.lines if line.startswith("Time: estimated "))
     est = report.stats["estimate_before"]
     assert est > 0 and f"estimated {est:.1f} s before the bake, took {report.seconds:.1f} s" in line
+
+
+def _small_faces(build):
+    """A room with a finely tessellated rug (1600 quads of 5 cm), a sphere of 2,048 faces and a box:
+    the mesher clusters the small faces into patches."""
+    _room(build)
+    build.grid("Rug", 2.0, 40, z=0.01, material=build.material("Rug", base=(0.7, 0.3, 0.3)))
+    bpy.data.objects["Rug"].location = (2.0, 2.0, 0.0)
+    bpy.ops.mesh.primitive_uv_sphere_add(segments=64, ring_count=32, radius=0.4, location=(3.0, 1.2, 1.2))
+    bpy.context.scene.world = bpy.data.worlds.new("Sky")
+    bpy.context.scene.world.color = (0.05, 0.05, 0.05)
+
+
+def test_the_estimate_counts_the_patches_the_core_makes(build):
+    """Issue 16: the panel's estimate prices the patches and elements the core will make (small
+    faces clustered into patches), not one per two triangles, and lands near the bake's own
+    estimate once the solver is built (the setup spent, the solve, the colour attributes' final
+    gather at every corner)."""
+    _small_faces(build)
+    scene = bpy.context.scene
+    scene.radiosity.quality = "draft"
+    est = _estimate(scene)
+    job = bake.BakeJob(scene, quality="draft")
+    try:
+        d = job.solver.model.disc
+        assert 0.5 < est.patches / len(d.p_area) < 2
+        assert 0.5 < est.elements / len(d.e_area) < 2
+        assert est.gathers == job._gathers
+        # measured 0.96 here (and 0.97 and 1.02 at draft and medium on the real scene of issue 15)
+        assert 0.67 < est.seconds / job.estimate_before < 1.5
+        assert "colours" in est.text      # the final gather at every corner is part of it
+    finally:
+        job.cancel()
+        job.abandon()
