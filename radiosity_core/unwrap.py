@@ -166,6 +166,168 @@ def _generate(meshes, density, padding):
     }))
 
 
+# A chart's padding keeps mip levels from mixing it with its neighbours; a chart n texels across its
+# narrow side is below a texel from level log2(n) on, so padding it more than n/2 buys nothing. Charts
+# thinner than 2 x padding are packed apart from xatlas (rectangles on shelves, their padding n/2);
+# on meshes of many tiny parts they are most charts, and xatlas's full padding would make the atlas
+# several times their area.
+MIN_SMALL_PADDING = 1     # keeps a chart's bilinear ring off its neighbour's (gap of 2 between charts)
+BROKEN_STRETCH = 2.0      # a chart longer than this x its edges' total length (in texels) is collapsed
+
+
+@dataclass
+class _Charts:
+    """An atlas's charts, their faces numbered over all meshes (mesh m's face f is offset[m] + f)."""
+    offset: np.ndarray    # (M+1,) first global face of each mesh
+    pix: np.ndarray       # (F,3,2) each face's corners in texels
+    faces: list           # per chart: its global faces
+    mesh: np.ndarray      # (C,) mesh of each chart
+    lo: np.ndarray        # (C,2) texel bounds of each chart
+    hi: np.ndarray
+    edges: np.ndarray     # (C,) total length of its faces' edges (scene units)
+
+
+def _chart_table(meshes, atlas):
+    w, h = atlas["width"], atlas["height"]
+    offset = np.concatenate([[0], np.cumsum([len(idx) for _, idx in meshes])]).astype(np.int64)
+    pix, edge, faces, mesh = [], [], [], []
+    for m, ((pos, idx_in), (vmap, idx, uvs, charts)) in enumerate(zip(meshes, atlas["meshes"])):
+        pix.append(np.asarray(uvs, np.float64)[np.asarray(idx, np.int64)] * [w, h])
+        P = np.asarray(pos, np.float64)[np.asarray(idx_in, np.int64)]
+        edge.append(np.linalg.norm(P - P[:, [1, 2, 0]], axis=2).sum(1))
+        faces.extend(offset[m] + np.asarray(f, np.int64) for f in charts)
+        mesh.append(np.full(len(charts), m, np.int64))
+    pix = np.concatenate(pix) if pix else np.zeros((0, 3, 2))
+    edge = np.concatenate(edge) if edge else np.zeros(0)
+    C = len(faces)
+    if C == 0:
+        z = np.zeros((0, 2))
+        return _Charts(offset, pix, faces, np.zeros(0, np.int64), z, z, np.zeros(0))
+    flat = np.concatenate(faces)
+    starts = np.concatenate([[0], np.cumsum([len(f) for f in faces])[:-1]]).astype(np.int64)
+    nonempty = np.array([len(f) > 0 for f in faces])
+    lo = np.minimum.reduceat(pix[flat].min(1), starts, axis=0)
+    hi = np.maximum.reduceat(pix[flat].max(1), starts, axis=0)
+    edges = np.add.reduceat(edge[flat], starts)
+    lo[~nonempty], hi[~nonempty], edges[~nonempty] = 0.0, 0.0, 0.0
+    return _Charts(offset, pix, faces, np.concatenate(mesh), lo, hi, edges)
+
+
+def _shelves(sizes, W, x0, strip_top, y0):
+    """Bottom-left positions of rectangles `sizes` (S,2 ints, in order of falling height) on shelves:
+    first in the strip x in [x0, W), y in [0, strip_top) (beside what is already there), then in rows
+    x in [0, W) from y0 up. Returns positions (S,2) and the top of the highest row."""
+    pos = np.zeros((len(sizes), 2), np.int64)
+    deferred = []
+    sx = sy = sh = 0
+    strip = x0 < W and strip_top > 0
+    for k, (w, h) in enumerate(sizes):
+        if strip and x0 + w <= W:
+            if sh and sx + w <= W:
+                pos[k] = sx, sy
+                sx += w
+                continue
+            if sy + sh + h <= strip_top:
+                sy, sh, sx = sy + sh, h, x0 + w
+                pos[k] = x0, sy
+                continue
+            strip = False
+        deferred.append(k)
+    top, sx, sh = y0, 0, 0
+    for k in deferred:
+        w, h = sizes[k]
+        if not sh or sx + w > W:
+            top, sh, sx = top + sh, h, 0
+        pos[k] = sx, top
+        sx += w
+    return pos, (top + sh if deferred else 0)
+
+
+def _pack(meshes, density, padding, max_size, pow2=False, check=True):
+    """Generator: an atlas in atlas_process.generate's form, its thin charts (see MIN_SMALL_PADDING)
+    on shelves with their own padding beside xatlas's packing of the others, whichever is smaller; or
+    {"broken": [(mesh, faces)]} when xatlas collapsed a chart (a sliver can make one a line thousands
+    of texels long): the caller gives those faces regions of their own (with check False, the atlas
+    as it is)."""
+    first = yield from _generate(meshes, density, padding)
+    ch = _chart_table(meshes, first)
+    ext = ch.hi - ch.lo
+    bad = np.flatnonzero(ext.max(1, initial=0) > BROKEN_STRETCH * density * ch.edges + 4)
+    if bad.size and check:
+        return {"broken": [(int(ch.mesh[c]), ch.faces[c] - ch.offset[ch.mesh[c]]) for c in bad]}
+    if padding < 1 or len(ch.faces) == 0:
+        return first
+    pad = np.minimum(padding, np.maximum(MIN_SMALL_PADDING, np.floor(ext.min(1) / 2 + 1e-6))).astype(np.int64)
+    small = np.flatnonzero(pad < padding)
+    if small.size == 0:
+        return first
+    big = np.flatnonzero(pad >= padding)
+    second = None
+    if big.size:
+        big_meshes = []
+        for c in big:
+            m = ch.mesh[c]
+            used, local = np.unique(np.asarray(meshes[m][1], np.int64)[ch.faces[c] - ch.offset[m]], return_inverse=True)
+            big_meshes.append((meshes[m][0][used], local.reshape(-1, 3).astype(np.uint32)))
+        second = yield from _generate(big_meshes, density, padding)
+    Wb, Hb = (second["width"], second["height"]) if second else (0, 0)
+    # rectangles, long side along x; a rotation (swap of u and v) is a mirror, as xatlas's own
+    e = np.ceil(ext[small] - 1e-6).astype(np.int64)
+    rot = e[:, 1] > e[:, 0]
+    e = np.where(rot[:, None], e[:, ::-1], e)
+    p = pad[small]
+    sizes = e + 1 + 2 * p[:, None]
+    order = np.lexsort((-sizes[:, 0], -sizes[:, 1]))
+    area = Wb * Hb + int((sizes[:, 0] * sizes[:, 1]).sum())
+    least = max(Wb, int(sizes[:, 0].max()))
+    widths = {max(least, int(np.ceil(np.sqrt(area))))}
+    if pow2:
+        widths |= {w for w in (_pow2(np.sqrt(area)), 2 * _pow2(np.sqrt(area))) if w >= least}
+    best = None
+    for W in sorted(widths):
+        pos, top = _shelves(sizes[order].tolist(), W, Wb + padding if Wb else 0, Hb, Hb + padding if Hb else 0)
+        H = max(Hb, top)
+        Wu = max(Wb, int((pos[:, 0] + sizes[order, 0]).max()))
+        cost = (_pow2(Wu) * _pow2(H)) if pow2 else Wu * H
+        if best is None or cost < best[0]:
+            best = (cost, Wu, H, pos)
+    _, W, H, pos = best
+    w1, h1 = first["width"], first["height"]
+    key = lambda w, h: (max(w, h) > max_size, (_pow2(w) * _pow2(h)) if pow2 else w * h)
+    if key(W, H) >= key(w1, h1):
+        return first
+    at = np.zeros((len(small), 2), np.int64)
+    at[order] = pos
+    tri_pix = np.zeros_like(ch.pix)
+    chart_of = np.full(len(ch.pix), -1, np.int64)       # global chart id in the new atlas
+    n = np.array([len(ch.faces[c]) for c in small], np.int64)
+    f = np.concatenate([ch.faces[c] for c in small])
+    k = np.repeat(np.arange(small.size), n)
+    local = ch.pix[f] - ch.lo[small][k][:, None, :]
+    local = np.where(rot[k][:, None, None], local[..., ::-1], local)
+    tri_pix[f] = local + (at[k] + p[k][:, None] + 0.5)[:, None, :]
+    chart_of[f] = k
+    count = small.size
+    if second:
+        for c, (vmap, idx, uvs, cl) in zip(big, second["meshes"]):
+            faces = ch.faces[c]
+            tri_pix[faces] = np.asarray(uvs, np.float64)[np.asarray(idx, np.int64)] * [Wb, Hb]
+            for fl in cl:
+                chart_of[faces[np.asarray(fl, np.int64)]] = count
+                count += 1
+    out = []
+    for m, (pos_m, idx_in) in enumerate(meshes):
+        a, b = ch.offset[m], ch.offset[m + 1]
+        T = int(b - a)
+        c = chart_of[a:b]
+        fs = np.flatnonzero(c >= 0)
+        fs = fs[np.argsort(c[fs], kind="stable")]
+        charts = np.split(fs, np.flatnonzero(np.diff(c[fs])) + 1) if fs.size else []
+        out.append((np.asarray(idx_in).reshape(-1), np.arange(3 * T).reshape(T, 3),
+                    (tri_pix[a:b] / [W, H]).reshape(-1, 2), charts))
+    return {"width": int(W), "height": int(H), "atlas_count": 1, "chart_count": int(count), "meshes": out}
+
+
 POWER_SLACK = 0.15    # power_of_two: the density may drop this much to save a doubling of the image
 
 
@@ -222,18 +384,20 @@ def iter_unwrap(vertices, polygons, region=None, texel_density=32.0, padding=4, 
     density, capped = float(texel_density), False
     if power_of_two:
         max_size = 1 << int(np.floor(np.log2(max_size)))
-    for attempt in range(2):
+    for attempt in range(3):
         # one xatlas mesh per region; positions by (region, vertex) so regions never weld
         meshes, tri_sets = [], []
-        tri_region = reg[tri_poly]
-        for r in np.unique(reg):
-            t = np.flatnonzero(tri_region == r)
+        by_region = np.argsort(reg[tri_poly], kind="stable")
+        bounds = np.flatnonzero(np.diff(reg[tri_poly][by_region])) + 1
+        for t in np.split(by_region, bounds) if len(by_region) else []:
             cv = corner_vertex[tris[t]]
             used, local = np.unique(cv, return_inverse=True)
             meshes.append((V[used].astype(np.float32), local.reshape(-1, 3).astype(np.uint32)))
             tri_sets.append(t)
         for _ in range(8):
-            atlas = yield from _generate(meshes, density, padding)
+            atlas = yield from _pack(meshes, density, padding, max_size, power_of_two, check=attempt < 2)
+            if "broken" in atlas:
+                break
             w, h = atlas["width"], atlas["height"]
             if max(w, h) <= max_size:
                 break
@@ -241,6 +405,11 @@ def iter_unwrap(vertices, polygons, region=None, texel_density=32.0, padding=4, 
             capped = True
         else:
             raise RadiosityError(f"unwrap: could not fit the atlas into {max_size} texels")
+        if "broken" in atlas:
+            # a collapsed chart: each of its polygons gets a region (hence charts) of its own
+            bad = np.unique(np.concatenate([tri_poly[tri_sets[m][f]] for m, f in atlas["broken"]]))
+            reg[bad] = reg.max() + 1 + np.arange(bad.size)
+            continue
         if power_of_two:
             # just over a power of two: a slightly lower density saves half or three quarters of the image
             side = max(w, h)
@@ -248,8 +417,9 @@ def iter_unwrap(vertices, polygons, region=None, texel_density=32.0, padding=4, 
             if half >= 4 and side > half and side <= (1 + POWER_SLACK) * half:
                 lower = density * 0.98 * max(half - 2 * padding, 1) / max(side - 2 * padding, 1)
                 if lower >= density * (1 - POWER_SLACK):
-                    smaller = yield from _generate(meshes, lower, padding)
-                    if max(smaller["width"], smaller["height"]) <= half and smaller["atlas_count"] == 1:
+                    smaller = yield from _pack(meshes, lower, padding, max_size, power_of_two, check=False)
+                    if "broken" not in smaller and max(smaller["width"], smaller["height"]) <= half \
+                            and smaller["atlas_count"] == 1:
                         atlas, density = smaller, lower
                         w, h = atlas["width"], atlas["height"]
         if atlas["atlas_count"] != 1:
@@ -275,7 +445,7 @@ def iter_unwrap(vertices, polygons, region=None, texel_density=32.0, padding=4, 
         poly_chart[tri_poly[valid_t]] = tri_chart[valid_t]
         chart_disagree = np.unique(tri_poly[valid_t & (tri_chart != poly_chart[tri_poly])])
         split_poly = np.union1d(split_poly, chart_disagree)
-        if split_poly.size == 0 or attempt == 1:
+        if split_poly.size == 0 or attempt == 2:
             break
         # polygons xatlas cut across charts get a region (hence a chart) of their own
         reg[split_poly] = reg.max() + 1 + np.arange(split_poly.size)

@@ -257,3 +257,75 @@ def test_power_of_two_keeps_the_texels_where_xatlas_put_them():
     assert max(over.size) == 35
     fit = unwrap(v, f, None, texel_density=17, padding=2, power_of_two=True)
     assert max(fit.size) == 32 and 17 * 0.85 <= fit.texel_density < 17 and not fit.warnings
+
+
+def _charts_apart(uw):
+    """No texel centre lies in triangles of two charts, and no covered texel has a covered
+    8-neighbour of another chart (bilinear lookups never mix charts)."""
+    texel, tri, _ = rasterize(uw)
+    chart = uw.chart[uw.tri_polygon[tri]]
+    order = np.lexsort((chart, texel))
+    t, c = texel[order], chart[order]
+    dup = (t[1:] == t[:-1]) & (c[1:] != c[:-1])
+    assert not dup.any(), f"{dup.sum()} texels in two charts"
+    W, H = uw.size
+    img = np.full((H, W), -1)
+    img.reshape(-1)[t] = c
+    for dx, dy in [(1, 0), (0, 1), (1, 1), (1, -1)]:
+        a = img[max(dy, 0):H + min(dy, 0), dx:]
+        b = img[max(-dy, 0):H - max(dy, 0), :W - dx]
+        assert not ((a >= 0) & (b >= 0) & (a != b)).any(), "charts touch"
+
+
+def _boxes(n, size, spacing=1.0, seed=0):
+    """n disconnected boxes (edges size x 0.5..1.5) on a grid, quads."""
+    rng = np.random.default_rng(seed)
+    c = np.array([[x, y, z] for x in (0, 1) for y in (0, 1) for z in (0, 1)], float)
+    quads = np.array([[0, 1, 3, 2], [4, 6, 7, 5], [0, 4, 5, 1], [2, 3, 7, 6], [0, 2, 6, 4], [1, 5, 7, 3]])
+    k = int(np.ceil(np.sqrt(n)))
+    V = np.concatenate([c * size * rng.uniform(0.5, 1.5, 3) + [(i % k) * spacing, (i // k) * spacing, 0]
+                        for i in range(n)])
+    return V, [q + 8 * i for i in range(n) for q in quads]
+
+
+def test_tiny_parts_reach_the_density_in_few_texels():
+    """Hundreds of boxes whose faces are smaller than a texel: every face its own chart, each chart
+    padded by half its width (not by the full padding, which would make the atlas about 9x its
+    charts' footprint and cap the density), so the atlas holds the density asked in about the
+    charts' own texels (each one at least 2 x 2 with its bilinear ring)."""
+    V, P = _boxes(600, 0.2)
+    area = sum(np.linalg.norm(np.cross(V[p[1]] - V[p[0]], V[p[3]] - V[p[0]])) for p in P)
+    uw = unwrap(V, P, regions(P), texel_density=4, padding=4, max_size=512)
+    assert not [w for w in uw.warnings if "capped" in w], uw.warnings
+    assert uw.texel_density == 4
+    W, H = uw.size
+    assert W * H <= 1.5 * (area * 4 ** 2 + 16 * uw.chart_count), (uw.size, uw.chart_count)
+    assert np.all((uw.uv >= 0) & (uw.uv <= 1))
+    _charts_apart(uw)
+    # each face keeps its size at the density (xatlas rounds a chart's extent up to whole texels)
+    pix = uw.uv * [W, H]
+    for p in range(0, len(P), 97):
+        c = pix[uw.corner_start[p]:uw.corner_start[p + 1]]
+        ext = c.max(0) - c.min(0)
+        q = V[P[p]]
+        side = np.sort([np.linalg.norm(q[1] - q[0]), np.linalg.norm(q[3] - q[0])]) * 4
+        assert np.all(np.sort(ext) <= np.maximum(np.ceil(side), 1) + 1e-4), (ext, side)
+
+
+def test_a_sliver_does_not_collapse_its_chart():
+    """Five triangles of a real roof edge (one a sliver of 1e-5 m2 along a 5 m edge) that xatlas
+    flattens into one chart 61,000 texels long at 4 texels per metre, which capped the density of the
+    whole atlas 16x: a collapsed chart is unwrapped again with its polygons apart."""
+    V = np.array([[-34.340137, -50.404999, 13.970865], [-34.340076, -50.223103, 13.970865],
+                  [-34.338371, -45.433861, 13.970866], [-34.338287, -45.204464, 13.970866],
+                  [-33.492432, -50.957767, 13.533195], [-32.603683, -50.416302, 13.030422],
+                  [-32.598377, -45.202053, 13.028584], [-32.523136, -51.102745, 13.064224]])
+    F = [[5, 6, 2], [5, 2, 0], [6, 3, 2], [4, 7, 5], [2, 1, 0]]
+    uw = unwrap(V, F, None, texel_density=4, padding=4, max_size=4096)
+    assert uw.texel_density == 4 and not uw.warnings
+    assert max(uw.size) <= 64, uw.size
+    pix = uw.uv * uw.size
+    for p, f in enumerate(F):
+        c = pix[uw.corner_start[p]:uw.corner_start[p + 1]]
+        world = max(np.linalg.norm(V[a] - V[b]) for a in f for b in f)
+        assert (c.max(0) - c.min(0)).max() <= 4 * world * 1.5 + 2
