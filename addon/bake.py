@@ -707,7 +707,8 @@ def lightmap_options(props, *, lightmap_dir=None, texel_density=None, content=No
     preflight.check_folder(folder)
     return {"directory": folder, "texel_density": density, "content": content, "atlas": atlas,
             "back_texels": None if back_texels is None else bool(back_texels),
-            "padding": int(get("lightmap_padding", 4)), "max_size": int(get("lightmap_max_size", 4096)),
+            "padding": int(get("lightmap_padding", defaults.LIGHTMAP_PADDING)),
+            "max_size": int(get("lightmap_max_size", defaults.LIGHTMAP_MAX_SIZE)),
             "half": not bool(get("lightmap_float", False)),
             "rgbm_range": 8.0 if bool(get("lightmap_rgbm", False)) else None,
             "unwrap_again": bool(get("lightmap_unwrap_again", False))}

@@ -14,3 +14,5 @@ TEXEL_DENSITY = 32.0                         # lightmap texels per scene unit
 LIGHTMAP_DIR = "//lightmaps"                 # beside the saved .blend
 ATLAS_MODES = ("shared", "object")           # lightmap images: a shared atlas, or one per object
 LIGHTMAP_ATLAS = "shared"
+LIGHTMAP_PADDING = 4                         # texels between charts
+LIGHTMAP_MAX_SIZE = 4096                     # largest image side, px

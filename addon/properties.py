@@ -5,22 +5,26 @@ from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty, Po
 from . import defaults, rc
 
 QUALITY_ITEMS = [
-    ("draft", "Draft", "Fast preview: coarse elements, few shadow rays"),
-    ("medium", "Medium", "Balanced quality and time"),
-    ("high", "High", "Fine elements, tight tolerance"),
-    ("reference", "Reference", "Converged solution for comparisons; slow"),
+    ("draft", "Draft", "Fastest: a quick look at the light, with coarse soft shadows and light in corners"),
+    ("medium", "Medium", "Good for most scenes: finer light in corners and under objects, a few times Draft's time"),
+    ("high", "High", "Fine detail in contact shadows and narrow gaps, several times Medium's time"),
+    ("reference", "Reference", "Fully converged light, to compare against; many times High's time"),
 ]
 
 TARGET_ITEMS = [
-    ("VERTEX", "Colour Attribute", "Write outgoing radiance to the 'Radiosity' colour attribute"),
-    ("LIGHTMAP", "Lightmap", "Write linear EXR lightmap images on each mesh's 'RadiosityUV' map (its second UV map)"),
-    ("BOTH", "Both", "Write the colour attributes and the lightmaps"),
+    ("VERTEX", "Colour Attribute", "Store the lit look in each mesh's 'Radiosity' colour attribute: nothing "
+                                   "written to disk, the light only as detailed as the mesh's vertices"),
+    ("LIGHTMAP", "Lightmap", "Bake linear EXR images on each mesh's 'RadiosityUV' map (its second UV map): "
+                             "detail set by Texel Density whatever the mesh, more time (unwrapping, every texel)"),
+    ("BOTH", "Both", "Write the colour attributes and the lightmaps (the time of both)"),
 ]
 
 CONTENT_ITEMS = [
-    ("radiance", "Radiance", "Outgoing radiance: the lit look, as the colour attribute"),
+    ("radiance", "Radiance", "The lit look: the light leaving each surface, its colour included (as the "
+                             "colour attribute)"),
     ("irradiance", "Irradiance", "The light arriving, free of albedo (for engines that multiply by their own textures)"),
-    ("indirect", "Indirect", "Indirect light only (for engines that keep direct light dynamic)"),
+    ("indirect", "Indirect", "Only the light bounced off other surfaces (for engines that add their own "
+                             "direct light)"),
 ]
 
 ATLAS_ITEMS = [
@@ -30,9 +34,11 @@ ATLAS_ITEMS = [
 ]
 
 METHOD_ITEMS = [
-    ("hemicube", "Hemi-cube", "Hemi-cube form factors (Cohen & Greenberg 1985)"),
-    ("raytrace", "Ray traced", "Ray-traced form factors from the receivers (Wallace et al. 1989)"),
-    ("montecarlo", "Monte Carlo", "Monte-Carlo shooting (Shirley 1991)"),
+    ("hemicube", "Hemi-cube", "Fast: each surface renders its view of the scene; bounced light from small or "
+                              "distant objects can look blotchy at a low Hemi-cube Resolution"),
+    ("raytrace", "Ray traced", "Exact light between surfaces, traced with rays: no blotches, slower on large "
+                               "scenes"),
+    ("montecarlo", "Monte Carlo", "Random rays: grainy bounced light unless given much time; for comparisons"),
 ]
 
 
@@ -127,35 +133,56 @@ def follow_bake(props, lightmaps, attributes):
 
 class RadiositySceneSettings(bpy.types.PropertyGroup):
     quality: EnumProperty(name="Quality", items=QUALITY_ITEMS, default=defaults.QUALITY,
-                          description="Quality preset")
+                          description="How accurate the light is, against how long the bake takes (Draft "
+                                      "fastest, Reference slowest)")
     target: EnumProperty(name="Target", items=TARGET_ITEMS, default=defaults.TARGET,
-                         description="What the bake writes")
+                         description="Where the light goes: colour attributes on the meshes (quick, as detailed "
+                                     "as the mesh), lightmap images (as detailed as Texel Density, more time), "
+                                     "or both")
     selection: EnumProperty(
         name="Objects",
         items=[("ALL", "All", "Write results to every included mesh"),
                ("SELECTED", "Selected", "Write results only to the selected meshes; the whole scene still lights them")],
-        default="ALL")
+        default="ALL",
+        description="Which meshes get a result (every included object lights the others either way; fewer "
+                    "meshes, less time writing)")
 
     use_advanced: BoolProperty(name="Override Preset", default=False,
-                               description="Use the advanced values below instead of the preset's")
+                               description="Use the values below instead of the Quality preset's")
     element_size: FloatProperty(name="Element Size", default=0.0, min=0.0, unit="LENGTH",
-                                description="Receiver element size in scene units (0 = automatic)")
+                                description="How finely surfaces are divided to hold the bounced light, in scene "
+                                            "units (0: the preset's). Smaller: finer soft shadows and light in "
+                                            "corners, more time and memory")
     patch_size: FloatProperty(name="Patch Size", default=0.0, min=0.0, unit="LENGTH",
-                              description="Shooting patch size in scene units (0 = automatic)")
+                              description="Size of the pieces of surface that pass bounced light on, in scene "
+                                          "units (0: the preset's). Smaller: more even, more exact bounced "
+                                          "light near objects; the time grows with the number of pieces")
     hemicube_resolution: IntProperty(name="Hemi-cube Resolution", default=getattr(_M, "hemicube_resolution", 48),
                                      min=8, max=1024, step=2,
-                                     description="Pixels along the hemi-cube's top face (even)")
+                                     description="How finely each surface looks around itself to find what "
+                                                 "it lights (even). Higher: smoother bounced light from small "
+                                                 "or distant objects; the time grows with its square")
     tolerance: FloatProperty(name="Tolerance", default=getattr(_M, "tolerance", 1e-3), min=1e-6, max=0.5, precision=5,
-                             description="Stop when the unsent energy falls below this fraction of the emitted")
-    method: EnumProperty(name="Method", items=METHOD_ITEMS, default="hemicube")
+                             description="When the bake stops: once the light still to be bounced is below "
+                                         "this fraction of the light that stays in the scene (what the lights, "
+                                         "sun and sky put in, less what escapes to the sky). Lower: the last "
+                                         "faint bounces too (dim areas a little brighter and more even), "
+                                         "more time")
+    method: EnumProperty(name="Method", items=METHOD_ITEMS, default="hemicube",
+                         description="How the light bounced between surfaces is found: speed against "
+                                     "smoothness")
     near_elements: BoolProperty(name="Element Near Field", default=getattr(_M, "near_elements", True),
-                                description="Surfaces near a shooting patch see each of its elements, not "
-                                            "the patch's mean (off: faster, coarser near contacts)")
+                                description="Light bounced between surfaces close to each other (a shelf "
+                                            "over a desk, an object by a wall) in full detail. Off: a little "
+                                            "faster, blurrier light where objects are close")
     contact_refine: IntProperty(name="Contact Refinement", default=getattr(_M, "contact_refine", 0), min=0, max=4,
-                                description="Times the patches along contact lines (objects resting on or "
-                                            "passing through surfaces) are refined after the solve (0: off)")
+                                description="Extra passes along the lines where objects rest on or pass "
+                                            "through surfaces (a box on the floor, a wall through a ceiling): "
+                                            "each sharpens the light and shadow there and adds time (0: off)")
     time_budget: FloatProperty(name="Time Budget", default=0.0, min=0.0, unit="TIME_ABSOLUTE",
-                               description="Stop after this many seconds (0 = no limit)")
+                               description="Stop the light's bouncing after this many seconds and keep what it "
+                                           "found (0: no limit): a short budget leaves areas lit only by "
+                                           "bounced light darker and blotchier")
 
     # Lightmaps (targets LIGHTMAP and BOTH)
     lightmap_dir: StringProperty(name="Lightmap Folder", default=defaults.LIGHTMAP_DIR, subtype="DIR_PATH",
@@ -169,22 +196,26 @@ class RadiositySceneSettings(bpy.types.PropertyGroup):
         description="Lightmap texels per scene unit (objects can set their own): higher gives sharper shadows "
                     "and contacts; texels, time and memory grow with its square")
     lightmap_padding: IntProperty(
-        name="Padding", default=4, min=0, max=64,
+        name="Padding", default=defaults.LIGHTMAP_PADDING, min=0, max=64,
         description="Texels between charts, filled from their chart: more keeps filtering and mip-maps from "
                     "bleeding one chart into another, at the cost of image space")
     lightmap_max_size: IntProperty(
-        name="Max Size", default=4096, min=16, max=16384,
+        name="Max Size", default=defaults.LIGHTMAP_MAX_SIZE, min=16, max=16384,
         description="Largest lightmap width or height: an object that would not fit gets a lower density "
                     "(blurrier light), and more objects start a new image")
     lightmap_content: EnumProperty(name="Content", items=CONTENT_ITEMS, default=defaults.LIGHTMAP_CONTENT,
-                                   description="What a texel stores")
+                                   description="What the lightmap holds: the lit look, the light arriving, or "
+                                               "the bounced light only")
     lightmap_float: BoolProperty(name="Full Float", default=False,
                                  description="32-bit float EXR instead of half float: twice the file size, "
                                              "no difference a display shows")
     lightmap_rgbm: BoolProperty(name="RGBM PNG", default=False,
-                                description="Also write an 8-bit RGBM PNG beside each EXR (range 8) for game engines")
+                                description="Also write an 8-bit PNG beside each EXR (RGBM, brightness up to 8) "
+                                            "for game engines that read no EXR: smaller files, slight banding "
+                                            "in dark areas")
     lightmap_unwrap_again: BoolProperty(name="Unwrap Again", default=False,
-                                        description="Unwrap anew instead of reusing 'RadiosityUV' from an earlier bake")
+                                        description="Unwrap anew instead of reusing 'RadiosityUV' from an earlier "
+                                                    "bake (after editing a mesh; the unwrap takes time)")
 
     # The last bake's report, one line per entry, shown in the panel; and live progress while baking.
     preview_source: EnumProperty(name="Preview Source", items=PREVIEW_SOURCE_ITEMS, default=_preview_default(),
@@ -202,9 +233,12 @@ class RadiositySceneSettings(bpy.types.PropertyGroup):
 class RadiosityObjectSettings(bpy.types.PropertyGroup):
     include: BoolProperty(name="Include", default=True,
                           description="Take part in the bake (cast, reflect, emit and receive light)")
-    role: EnumProperty(name="Role", items=ROLE_ITEMS, default="NORMAL")
+    role: EnumProperty(name="Role", items=ROLE_ITEMS, default="NORMAL",
+                       description="How this object takes part in the light")
     texel_density: FloatProperty(name="Texel Density", default=0.0, min=0.0, soft_max=512.0,
-                                 description="This object's lightmap texels per scene unit (0 = the scene's)")
+                                 description="This object's lightmap texels per scene unit (0: the scene's): "
+                                             "higher gives it sharper light and shadow, at the time and memory "
+                                             "of more texels")
     lightmap_back: BoolProperty(
         name="Back Texels", default=False,
         description="Bake the back of this two-sided mesh into texels of its own (costs as many texels again, "

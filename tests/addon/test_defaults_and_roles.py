@@ -20,6 +20,17 @@ def test_panel_and_batch_command_share_their_defaults(clean):
     assert f"default: {defaults.TARGET.lower()}" in cli.build_parser().format_help()
 
 
+def test_a_bake_without_scene_settings_takes_the_panels_lightmap_defaults(clean, tmp_path):
+    """A script's bake of a scene whose settings were never made (props None) packs its lightmaps
+    as the panel's defaults do: both read addon/defaults.py."""
+    props = clean.radiosity
+    panel = bake.lightmap_options(props, lightmap_dir=str(tmp_path))
+    bare = bake.lightmap_options(None, lightmap_dir=str(tmp_path))
+    assert props.lightmap_padding == defaults.LIGHTMAP_PADDING == panel["padding"] == bare["padding"]
+    assert props.lightmap_max_size == defaults.LIGHTMAP_MAX_SIZE == panel["max_size"] == bare["max_size"]
+    assert panel == bare
+
+
 def test_receive_only_is_no_longer_offered(clean):
     ob = bpy.data.objects.new("Empty", None)
     items = {i.identifier for i in ob.radiosity.bl_rna.properties["role"].enum_items}
