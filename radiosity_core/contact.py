@@ -41,8 +41,18 @@ def split(poly, n, p0):
     return parts
 
 
+def _cross(n, v):
+    """n x v for one vector n and an array of vectors v (np.cross's axis handling costs more than
+    the product on these small arrays)."""
+    x, y, z = v[..., 0], v[..., 1], v[..., 2]
+    return np.stack([n[1] * z - n[2] * y, n[2] * x - n[0] * z, n[0] * y - n[1] * x], axis=-1)
+
+
 def _area(p):
-    return 0.5 * np.linalg.norm(np.cross(p, np.roll(p, -1, axis=0)).sum(axis=0))
+    q = np.roll(p, -1, axis=0)
+    c = np.stack([p[:, 1] * q[:, 2] - p[:, 2] * q[:, 1], p[:, 2] * q[:, 0] - p[:, 0] * q[:, 2],
+                  p[:, 0] * q[:, 1] - p[:, 1] * q[:, 0]], axis=1)
+    return 0.5 * np.linalg.norm(c.sum(axis=0))
 
 
 def _trace(cutter, n_t, p_t):
@@ -64,18 +74,24 @@ def _trace(cutter, n_t, p_t):
 
 def _segment_meets(poly, n, a, b):
     """Does segment ab (in the polygon's plane) pass through the interior of convex poly?"""
-    lo, hi = 0.0, 1.0
-    m = np.cross(n, np.roll(poly, -1, axis=0) - poly)      # inward edge normals (counter-clockwise)
-    fa_all, fb_all = np.einsum("ij,ij->i", a - poly, m), np.einsum("ij,ij->i", b - poly, m)
-    tol_all = TOL * np.sqrt(np.einsum("ij,ij->i", m, m))
-    for fa, fb, tol in zip(fa_all.tolist(), fb_all.tolist(), tol_all.tolist()):
-        if fa < tol and fb < tol:
-            return False
-        if fa < tol:
-            lo = max(lo, (tol - fa) / (fb - fa))
-        elif fb < tol:
-            hi = min(hi, (tol - fa) / (fb - fa))
-    return hi - lo > 1e-9
+    return bool(_segment_meets_any([poly], n, a, b)[0])
+
+
+def _segment_meets_any(polys, n, a, b):
+    """Per convex polygon of `polys` (a list, all in one plane of normal n): does segment ab pass
+    through its interior? Liang-Barsky against each polygon's inward edge normals, all at once
+    (polygons padded to one vertex count by repeating their last vertex: an edge of length zero
+    constrains nothing)."""
+    k = max(len(p) for p in polys)
+    P = np.stack([p if len(p) == k else np.vstack([p, np.repeat(p[-1:], k - len(p), axis=0)]) for p in polys])
+    m = _cross(n, np.roll(P, -1, axis=1) - P)      # inward edge normals (counter-clockwise)
+    fa, fb = np.einsum("pkj,pkj->pk", a - P, m), np.einsum("pkj,pkj->pk", b - P, m)
+    tol = TOL * np.sqrt(np.einsum("pkj,pkj->pk", m, m))
+    out_a, out_b = fa < tol, fb < tol
+    t = (tol - fa) / np.where(out_a != out_b, fb - fa, 1.0)
+    lo = np.max(np.where(out_a & ~out_b, t, 0.0), axis=1, initial=0.0)
+    hi = np.min(np.where(out_b & ~out_a, t, 1.0), axis=1, initial=1.0)
+    return ~np.any(out_a & out_b, axis=1) & (hi - lo > 1e-9)
 
 
 def _inside(point, poly, n):
@@ -202,18 +218,21 @@ def cut_faces(faces):
     for ti, ci in zip(rows, cols):
         t, c = faces[ti], faces[ci]
         n_t, p_t = t["normal"], t["polys"][0][0]
-        n_c, p_c = c["normal"], c["polys"][0][0]
-        for cpoly in c["polys"]:
+        n_c = c["normal"]
+        # the cutter's polygons as they came: its pieces (cut where it was a target) lie in its
+        # plane and trace the same line in pieces
+        for cpoly in original[ci]:
             seg = _trace(cpoly, n_t, p_t)
             if seg is None:
                 continue
             # on the face's own interior (not on its border), even where an earlier cut already
             # runs along it
-            if any(_segment_meets(poly, n_t, *seg) for poly in original[ti]):
-                t["contact_lines"].append((seg[0], seg[1], n_c))
+            if not _segment_meets_any(original[ti], n_t, *seg).any():
+                continue   # nor then any piece of it
+            t["contact_lines"].append((seg[0], seg[1], n_c))
             new = []
-            for poly in t["polys"]:
-                if _segment_meets(poly, n_t, *seg):
+            for poly, meets in zip(t["polys"], _segment_meets_any(t["polys"], n_t, *seg)):
+                if meets:
                     parts = split(poly, n_c, cpoly[0])
                     cuts += len(parts) - 1
                     new.extend(parts)

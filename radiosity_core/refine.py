@@ -34,6 +34,7 @@ import numpy as np
 from . import lights, near_field
 from .errors import Cancelled
 from .formfactors import FormFactors, per_band
+from .grid import PointGrid
 from .contact import LINE_TOL, on_segment
 from .interpolation import CornerValues, locate
 from .mesh import patch_sizes
@@ -44,6 +45,9 @@ SKY_RAYS_PER_STEP = 2 ** 18   # sky rays one step of re-evaluating the children'
 THREAD_POLL = 0.02       # seconds a step waits at a time for the finer model's setup
 # shares of a pass's time, for its progress: the finer model, then the gather (the rest: lights)
 MODEL_SHARE, GATHER_SHARE = 0.1, 0.8
+# shooters x children up to which every shooter's light is gathered at the children exactly (about
+# 10 s of shadow rays at draft); beyond, the near shooters' only
+EXACT_GATHER_PAIRS = 8_000_000
 
 
 def indicator(d, area, interpolated, radiance):
@@ -224,7 +228,7 @@ def _iter_refine_once(solver, scene, backend, by_light=True, at_contacts=False, 
         # (Cornell box, 1/12 patches refined at 0.02: point nRMS 0.63 % with it, 0.75 % when the
         # parent's share was split by the strongest shooters' exact factors; a uniform mesh of as
         # many elements 0.71 %)
-        gathered = yield from _iter_gathered_irradiance(solver, m1, ff1, kids, shot_elements,
+        gathered = yield from _iter_gathered_irradiance(solver, m1, ff1, kids, parent, rest0, shot_elements,
                                                         lambda f: overall(MODEL_SHARE + GATHER_SHARE * f))
         w_ind[kids] = gathered * area1[kids, None]
     emitter1 = _redistribute(emitter0, parent, w_dir, area1)
@@ -331,32 +335,61 @@ def _iter_emitter_weights(solver, m1, ff1, kids):
     return out[:, :nb]
 
 
-def _iter_gathered_irradiance(solver, m1, ff1, kids, shot, overall=lambda f: f):
-    """Irradiance at each child from every patch that shot reflected light, with exact factors
-    (Lambert, shadow rays): what the children receive, free of the hemi-cube's pixel counts. shot:
-    what each (new) element shot, or None. One shooting patch per step (yields overall(fraction))."""
-    d1 = m1.disc
+def _iter_gathered_irradiance(solver, m1, ff1, kids, parent, rest0, shot, overall=lambda f: f):
+    """Irradiance at each child from the reflected light the patches shot, with exact factors
+    (Lambert, shadow rays), free of the hemi-cube's pixel counts, which are a coin toss for a small
+    element. From every shooter while shooters x children stay within EXACT_GATHER_PAIRS; beyond, from
+    the near ones only (within the rows' near field of the family: a parent and its children), the
+    far light being the parent's own, split by area (from afar the light varies slowly across a
+    parent): the parent's row delivered its near shooters' light exactly, so that is what is taken
+    out and gathered anew, and the cost follows the families near each shooter. rest0: the reflected
+    flux each old element received; shot: what each (new) element shot, or None. One shooting patch
+    per step (yields overall(fraction))."""
+    m0, d0, d1 = solver.model, solver.model.disc, m1.disc
     nb = solver.bands
     S = solver.shot_indirect
-    out = np.zeros((kids.size, nb))
-    kid_pts = m1.rep[kids]
-    near_r = solver.settings.near_field * d1.p_size
     shooters = np.flatnonzero(S.sum(axis=1) > 0)
+    every = len(shooters) * kids.size <= EXACT_GATHER_PAIRS
+    fam, inv = np.unique(parent[kids], return_inverse=True)
+    order = np.argsort(inv, kind="stable")          # each family's children, grouped
+    bounds = np.searchsorted(inv[order], np.arange(len(fam) + 1))
+    fam_pts, fam_nrm, fam_off = m0.rep[fam], d0.e_normal[fam], solver.ff.recv_offset[fam]
+    kid_pts = m1.rep[kids]
+    near_fam, near_kid = np.zeros((len(fam), nb)), np.zeros((kids.size, nb))
+    near_r = solver.settings.near_field * d1.p_size
+    grid = None if every else PointGrid(fam_pts, max(float(np.median(near_r[shooters])) if shooters.size else 1.0, 1e-9))
     for i, j in enumerate(shooters):
-        rel = kid_pts - d1.p_centroid[j]
-        idx = np.flatnonzero((rel @ d1.p_normal[j] > 1e-9) & (d1.e_patch[kids] != j))
-        if not idx.size:
-            continue
-        F, _ = ff1.exact(j, kids[idx])
-        seen = np.repeat(S[j][None, :] / max(ff1.p_area[j], 1e-300), idx.size, axis=0)
-        if shot is not None:
-            # near the patch, what each of its elements shot (as its rows' near field sent it)
-            src = ff1.senders[j]
-            close = np.flatnonzero(np.linalg.norm(kid_pts[idx] - ff1.p_origin[j], axis=1) < near_r[j])
-            close = close[near_field.nearest(kid_pts[idx][close], ff1.p_origin[j], len(src))]
-            if close.size and len(src) > 1:
-                share = near_field.element_shares(ff1, src, kid_pts[idx][close], d1.e_normal[kids[idx][close]])
-                seen[close] = share @ (shot[src] / d1.e_area[src][:, None])
-        out[idx] += per_band(F)[:, :nb] * seen
+        if every:
+            k = np.flatnonzero(((kid_pts - d1.p_centroid[j]) @ d1.p_normal[j] > 1e-9) & (d1.e_patch[kids] != j))
+        else:
+            f = grid.within(ff1.p_origin[j], near_r[j])
+            f = f[((fam_pts[f] - d1.p_centroid[j]) @ d1.p_normal[j] > 1e-9) & (d0.e_patch[fam[f]] != j)]
+            k = order[np.concatenate([np.arange(bounds[a], bounds[a + 1]) for a in f])] if f.size else f
+            k = k[(kid_pts[k] - d1.p_centroid[j]) @ d1.p_normal[j] > 1e-9]
+            if f.size:
+                near_fam[f] += _seen_from(ff1, j, S[j], shot, fam_pts[f], fam_nrm[f], fam_off[f], near_r[j], nb)
+        if k.size:
+            near_kid[k] += _seen_from(ff1, j, S[j], shot, kid_pts[k], d1.e_normal[kids[k]],
+                                      ff1.recv_offset[kids[k]], near_r[j], nb)
         yield overall((i + 1) / len(shooters))
-    return out
+    if every:
+        return near_kid
+    a0 = solver.area[fam]
+    fam_irr = np.where(a0[:, None] > 0, rest0[fam] / np.maximum(a0, 1e-300)[:, None], 0.0)
+    return near_kid + np.maximum(fam_irr - near_fam, 0.0)[inv]
+
+
+def _seen_from(ff1, j, shot_j, shot, pts, nrm, off, near_r, nb):
+    """Irradiance (n, nb) at receiver points from what patch j shot of reflected light (shot_j),
+    with exact factors; near the patch, what each of its elements shot, as its rows' near field
+    sent it."""
+    F, _ = ff1.exact(j, None, points=pts, normals=nrm, offsets=off)
+    seen = np.repeat(shot_j[None, :] / max(ff1.p_area[j], 1e-300), len(pts), axis=0)
+    if shot is not None:
+        src = ff1.senders[j]
+        close = np.flatnonzero(np.linalg.norm(pts - ff1.p_origin[j], axis=1) < near_r)
+        close = close[near_field.nearest(pts[close], ff1.p_origin[j], len(src))]
+        if close.size and len(src) > 1:
+            share = near_field.element_shares(ff1, src, pts[close], nrm[close])
+            seen[close] = share @ (shot[src] / ff1.d.e_area[src][:, None])
+    return per_band(F)[:, :nb] * seen

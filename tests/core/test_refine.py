@@ -234,3 +234,38 @@ def test_the_floor_is_one_surface_around_a_box_corner():
             jump = r.evaluate(one, floor, quantity="indirect")[0] - r.evaluate(other, floor, quantity="indirect")[0]
             worst = max(worst, float(np.max(np.abs(jump.sum(1))) / mean))
     assert worst < 1e-3, worst
+
+
+def test_beyond_the_pair_budget_the_gather_takes_the_near_shooters_and_keeps_the_far_light(monkeypatch):
+    """Past EXACT_GATHER_PAIRS (shooters x children), the children gather only their near shooters
+    exactly and take the far light from their parent: far fewer receiver evaluations, the balance
+    exact, and the refined elements' light close to gathering from every shooter. Boxes spread over
+    a 16 m floor under the sky, so most shooters are far from most contact lines."""
+    s = rc.Scene()
+    grey = s.add_material(reflectance=(0.5,) * 3)
+    s.add_mesh(rect_z(0, 16, 0, 16, 0), [[0, 1, 2, 3]], material=grey)
+    for x, y in ((2, 2), (12, 3), (7, 8), (3, 13), (13, 13)):
+        add_box(s, (x, x + 1, y, y + 1, 0, 1), grey, outward=True)
+    s.sky = np.ones(3)
+    evaluated = []
+    seen_from = refine._seen_from
+
+    def counted(ff1, j, shot_j, shot, pts, *rest):
+        evaluated.append(len(pts))
+        return seen_from(ff1, j, shot_j, shot, pts, *rest)
+
+    monkeypatch.setattr(refine, "_seen_from", counted)
+    every = rc.solve(s, rc.Settings.preset("draft"))
+    n_every, evaluated[:] = sum(evaluated), []
+    monkeypatch.setattr(refine, "EXACT_GATHER_PAIRS", 0)
+    near = rc.solve(s, rc.Settings.preset("draft"))
+    n_near = sum(evaluated)
+    assert 0 < n_near < 0.25 * n_every, (n_near, n_every)
+    assert energy_residual(near.stats) < 1e-12
+    d = near._model.disc
+    assert len(d.e_area) == len(every._model.disc.e_area)
+    refined = np.isin(d.e_patch, np.unique(d.e_patch[refine.on_contact_line(every._model.disc, every.element_area)]))
+    a, b = near.element_radiance[refined].sum(1), every.element_radiance[refined].sum(1)
+    w = near.element_area[refined]
+    assert abs(np.average(a, weights=w) / np.average(b, weights=w) - 1) < 0.01
+    assert np.sqrt(np.average((a - b) ** 2, weights=w)) / np.average(b, weights=w) < 0.03
