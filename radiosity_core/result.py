@@ -212,6 +212,8 @@ class Result:
         their normals lie within gather.SHARE_ANGLE of their mean, each weighing its rays by its
         own cosine; a site beyond that (a crease) gathers alone. Returns (first site of each
         gather (G,), the gather of each site (S,), each gather's normal (G,3))."""
+        if not len(q):      # every site buried (a batch of texels inside a closed part)
+            return np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros((0, 3))
         pos = np.round(q * 1e7).astype(np.int64)
         _, at = np.unique(pos, axis=0, return_inverse=True)
         at = at.reshape(-1)

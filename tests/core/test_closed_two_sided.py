@@ -54,3 +54,12 @@ def test_closed_parts_are_found_by_position():
     assert parts.closed_parts(V, polys[:5], np.zeros(5, int)).tolist() == [False]     # open box
     flipped = polys[:5] + [polys[5][::-1]]                                            # one face wound the other way
     assert parts.closed_parts(V, flipped, np.zeros(6, int)).tolist() == [False]
+
+
+def test_points_all_buried_read_zero_where_the_plan_gathers():
+    """A batch of output points that are all buried (texels inside a closed part) gathers nothing
+    and reads 0 (it raised on the empty gather)."""
+    r = rc.solve(_scene(), rc.Settings.preset("draft", force=frozenset({"occlusion", "final_gather"})))
+    assert r.plan.needs["final_gather"]
+    pts = np.array([(0.1, 0.1, 0.0), (-0.2, 0.3, 0.0)])
+    np.testing.assert_array_equal(r.radiance_at(pts, np.zeros(2, int)), 0.0)
