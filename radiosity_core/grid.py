@@ -95,3 +95,64 @@ def overlapping_boxes(lo, hi, budget=1 << 24):
     r, c = pair // n, pair % n
     ok = np.all((lo[r] <= hi[c]) & (hi[r] >= lo[c]), axis=1)
     return r[ok], c[ok]
+
+
+def points_on_segments(points, a, b, tol, chunk=1 << 16):
+    """All pairs (segment s, point i) with points[i] within `tol` of the segment a[s]b[s], found
+    through a uniform grid: each segment is sampled at half a cell's spacing, each sample looks in
+    the cells within a quarter cell (plus tol) of it, so the cost follows the points near the
+    segments, not segments x points. Returns (segment indices, point indices), sorted by segment."""
+    points, a, b = (np.asarray(x, np.float64) for x in (points, a, b))
+    if not len(points) or not len(a):
+        return np.zeros(0, np.int64), np.zeros(0, np.int64)
+    # shared points (the corners of neighbouring elements) are tested once
+    o = np.lexsort(points.T[::-1])
+    first = np.concatenate([[True], np.any(points[o][1:] != points[o][:-1], axis=1)])
+    s_u, p_u = _points_on_segments(points[o][first], a, b, tol, chunk)
+    # every copy of each point found
+    start = np.flatnonzero(first)
+    size = np.diff(np.concatenate([start, [len(points)]]))
+    n = size[p_u]
+    seg = np.repeat(s_u, n)
+    pos = np.repeat(start[p_u], n) + (np.arange(int(n.sum())) - np.repeat(np.cumsum(n) - n, n))
+    k = np.lexsort((o[pos], seg))
+    return seg[k], o[pos][k]
+
+
+def _points_on_segments(points, a, b, tol, chunk):
+    length = np.linalg.norm(b - a, axis=1)
+    lo = np.minimum(points.min(axis=0), np.minimum(a.min(axis=0), b.min(axis=0))) - 2 * tol
+    span = float(np.max(np.maximum(points.max(axis=0), np.maximum(a.max(axis=0), b.max(axis=0))) - lo))
+    cell = max(float(np.median(length)), 8 * tol, span / (1 << 20), 1e-300)
+    key_of = lambda c: (c[..., 0] * (1 << 21) + c[..., 1]) * (1 << 21) + c[..., 2]   # noqa: E731
+    pkey = key_of(np.floor((points - lo) / cell).astype(np.int64))
+    order = np.argsort(pkey, kind="stable")
+    pkey = pkey[order]
+    reach = cell / 4 + tol
+    corners = np.array([[i, j, k] for i in (0, 1) for j in (0, 1) for k in (0, 1)])
+    seg_out, pt_out = [], []
+    for c0 in range(0, len(a), chunk):
+        s_idx = np.arange(c0, min(c0 + chunk, len(a)))
+        n = np.ceil(length[s_idx] / (cell / 2)).astype(np.int64) + 1
+        seg = np.repeat(s_idx, n)
+        t = (np.arange(int(n.sum())) - np.repeat(np.cumsum(n) - n, n)) / np.maximum(np.repeat(n, n) - 1, 1)
+        sample = a[seg] + t[:, None] * (b[seg] - a[seg])
+        c_lo = np.floor((sample - reach - lo) / cell).astype(np.int64)
+        c_hi = np.floor((sample + reach - lo) / cell).astype(np.int64)
+        cells = np.where(corners[None, :, :] == 0, c_lo[:, None, :], c_hi[:, None, :])     # (n, 8, 3)
+        ps, pc = np.repeat(seg, 8), key_of(cells).ravel()
+        o = np.lexsort((pc, ps))
+        ps, pc = ps[o], pc[o]
+        new = np.concatenate([[True], (ps[1:] != ps[:-1]) | (pc[1:] != pc[:-1])])
+        ps, pc = ps[new], pc[new]
+        first = np.searchsorted(pkey, pc)
+        count = np.searchsorted(pkey, pc, side="right") - first
+        s_c = np.repeat(ps, count)
+        p_c = order[np.repeat(first, count) + (np.arange(int(count.sum())) - np.repeat(np.cumsum(count) - count, count))]
+        ab = b[s_c] - a[s_c]
+        u = np.clip(np.einsum("ij,ij->i", points[p_c] - a[s_c], ab) / np.maximum(np.einsum("ij,ij->i", ab, ab), 1e-300), 0, 1)
+        near = np.linalg.norm(points[p_c] - (a[s_c] + u[:, None] * ab), axis=1) <= tol
+        found = np.unique(s_c[near] * len(points) + p_c[near])
+        seg_out.append(found // len(points))
+        pt_out.append(found % len(points))
+    return np.concatenate(seg_out), np.concatenate(pt_out)

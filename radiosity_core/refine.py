@@ -34,8 +34,8 @@ import numpy as np
 from . import lights, near_field
 from .errors import Cancelled
 from .formfactors import FormFactors, per_band
-from .grid import PointGrid
-from .contact import LINE_TOL, on_segment
+from .grid import PointGrid, points_on_segments
+from .contact import LINE_TOL
 from .interpolation import CornerValues, locate
 from .mesh import patch_sizes
 from .model import Model
@@ -67,15 +67,12 @@ def on_contact_line(d, area):
     underside: both meet at a concave corner)?"""
     ncorner = np.where(d.e_nv == 4, 4, 3)
     ce, ck = np.nonzero(np.arange(4)[None, :] < ncorner[:, None])
-    corner = d.e_verts[ce, ck]
-    order = np.argsort(corner[:, 0], kind="stable")
-    xs = corner[order, 0]
     out = np.zeros(len(d.e_area), bool)
-    for _, a, b, _ in d.contact_lines:
-        # only the corners within the segment's x range (plus the tolerance) can lie on it
-        idx = order[np.searchsorted(xs, min(a[0], b[0]) - LINE_TOL):
-                    np.searchsorted(xs, max(a[0], b[0]) + LINE_TOL, side="right")]
-        out[ce[idx[on_segment(corner[idx], a, b)]]] = True
+    if len(d.contact_lines):
+        a = np.array([line[1] for line in d.contact_lines])
+        b = np.array([line[2] for line in d.contact_lines])
+        _, hit = points_on_segments(d.e_verts[ce, ck], a, b, LINE_TOL)
+        out[ce[hit]] = True
     return out & (area > 0)
 
 
