@@ -79,14 +79,24 @@ def _segment_meets(poly, n, a, b):
 
 def _segment_meets_any(polys, n, a, b):
     """Per convex polygon of `polys` (a list, all in one plane of normal n): does segment ab pass
-    through its interior? Liang-Barsky against each polygon's inward edge normals, all at once
-    (polygons padded to one vertex count by repeating their last vertex: an edge of length zero
-    constrains nothing)."""
+    through its interior?"""
+    return _meets(_edges(polys, n), a, b)
+
+
+def _edges(polys, n):
+    """What _meets needs of convex polygons in one plane: their vertices padded to one count by
+    repeating the last (an edge of length zero constrains nothing), inward edge normals
+    (counter-clockwise) and their tolerances."""
     k = max(len(p) for p in polys)
     P = np.stack([p if len(p) == k else np.vstack([p, np.repeat(p[-1:], k - len(p), axis=0)]) for p in polys])
-    m = _cross(n, np.roll(P, -1, axis=1) - P)      # inward edge normals (counter-clockwise)
+    m = _cross(n, np.roll(P, -1, axis=1) - P)
+    return P, m, TOL * np.sqrt(np.einsum("pkj,pkj->pk", m, m))
+
+
+def _meets(edges, a, b):
+    """Liang-Barsky of segment ab against each polygon of _edges(...), all at once."""
+    P, m, tol = edges
     fa, fb = np.einsum("pkj,pkj->pk", a - P, m), np.einsum("pkj,pkj->pk", b - P, m)
-    tol = TOL * np.sqrt(np.einsum("pkj,pkj->pk", m, m))
     out_a, out_b = fa < tol, fb < tol
     t = (tol - fa) / np.where(out_a != out_b, fb - fa, 1.0)
     lo = np.max(np.where(out_a & ~out_b, t, 0.0), axis=1, initial=0.0)
@@ -215,6 +225,7 @@ def cut_faces(faces):
         key = np.round(mean[cols] * 1e9)
         order = np.lexsort((key[:, 2], key[:, 1], key[:, 0], rows))
         rows, cols = rows[order], cols[order]
+    first_edges, piece_edges = {}, {}   # per target: of its polygons as they came, of its pieces now
     for ti, ci in zip(rows, cols):
         t, c = faces[ti], faces[ci]
         n_t, p_t = t["normal"], t["polys"][0][0]
@@ -227,16 +238,24 @@ def cut_faces(faces):
                 continue
             # on the face's own interior (not on its border), even where an earlier cut already
             # runs along it
-            if not _segment_meets_any(original[ti], n_t, *seg).any():
+            if ti not in first_edges:
+                first_edges[ti] = _edges(original[ti], n_t)
+            if not _meets(first_edges[ti], *seg).any():
                 continue   # nor then any piece of it
             t["contact_lines"].append((seg[0], seg[1], n_c))
+            if ti not in piece_edges:
+                piece_edges[ti] = _edges(t["polys"], n_t)
+            meets = _meets(piece_edges[ti], *seg)
+            if not meets.any():
+                continue
             new = []
-            for poly, meets in zip(t["polys"], _segment_meets_any(t["polys"], n_t, *seg)):
-                if meets:
+            for poly, hit in zip(t["polys"], meets):
+                if hit:
                     parts = split(poly, n_c, cpoly[0])
                     cuts += len(parts) - 1
                     new.extend(parts)
                 else:
                     new.append(poly)
             t["polys"] = new
+            del piece_edges[ti]
     return cuts
