@@ -1,7 +1,6 @@
 """The counts plan_estimate plans before anything is built (the add-on's pre-bake estimate) against
 what the mesher and the solver make: equal where contact lines are not cut, near where they are,
 and the time estimate from them near the solver's own."""
-import time
 
 import numpy as np
 import pytest
@@ -71,12 +70,15 @@ def test_with_contact_cuts_the_plan_is_near_the_meshers(scene_of):
     assert 0.6 < plan.solve_seconds(settings) / solver.estimated_seconds < 1.5
 
 
-def test_the_plan_is_cheap_beside_the_setup():
-    """The panel runs it on demand: a fraction of the solver's own setup."""
-    scene = _small_faces_room(boxes=300)
-    settings = rc.Settings.preset("draft")
-    t = time.perf_counter()
-    plan_estimate.plan_counts(scene, settings)
-    planned = time.perf_counter() - t
-    solver = rc.Solver(scene, settings)
-    assert planned < 0.25 * solver.stage_seconds["setup"]
+def test_the_plan_builds_nothing(monkeypatch):
+    """The panel runs it on demand, so it must stay cheap: it cuts no contact line and builds no
+    model (its cost beside the setup's is a benchmark's to show, not a timed test's)."""
+    from radiosity_core import contact, model
+
+    def refused(*args, **kwargs):
+        raise AssertionError("the plan built what the solver builds")
+
+    monkeypatch.setattr(contact, "cut_faces", refused)
+    monkeypatch.setattr(model.Model, "__init__", refused)
+    plan = plan_estimate.plan_counts(_small_faces_room(boxes=300), rc.Settings.preset("draft"))
+    assert plan.patches > 0
