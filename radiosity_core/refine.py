@@ -178,6 +178,13 @@ def _iter_refine_once(solver, scene, backend, by_light=True, at_contacts=False, 
     flagged = _flagged(solver, by_light, at_contacts)
     if flagged.size == 0:
         return flagged
+    # each flagged element becomes four: a pass that cannot fit is refused before the finer model
+    # is built (the setup of a scene's worth of elements, for nothing)
+    planned = len(d0.e_area) + 3 * int(np.isin(d0.e_patch, flagged).sum())
+    if planned > s.max_elements:
+        m0.warnings.append(f"refinement stopped: about {planned:,} elements would exceed max_elements "
+                           f"({s.max_elements:,}); {len(d0.e_area):,} kept")
+        return flagged[:0]
     yield overall(0.0)
     pm = patch_sizes(d0)
     pm[flagged] *= 2

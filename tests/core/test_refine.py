@@ -269,3 +269,23 @@ def test_beyond_the_pair_budget_the_gather_takes_the_near_shooters_and_keeps_the
     w = near.element_area[refined]
     assert abs(np.average(a, weights=w) / np.average(b, weights=w) - 1) < 0.01
     assert np.sqrt(np.average((a - b) ** 2, weights=w)) / np.average(b, weights=w) < 0.03
+
+
+def test_a_pass_that_cannot_fit_max_elements_is_refused_before_the_finer_model(monkeypatch):
+    from radiosity_core import model
+    s, _, _ = box_on_floor()
+    base = rc.solve(s, rc.Settings.preset("draft", contact_refine=0))
+    E0 = base.stats["elements"]
+    built = []
+    init = model.Model.__init__
+
+    def counted(self, *args, **kwargs):
+        built.append(kwargs.get("patch_m") is not None)
+        init(self, *args, **kwargs)
+
+    monkeypatch.setattr(model.Model, "__init__", counted)
+    r = rc.solve(s, rc.Settings.preset("draft", max_elements=E0 + 10))
+    assert r.stats["refined_patches"] == 0 and r.stats["elements"] == E0
+    assert any(w.startswith("refinement stopped") and "max_elements" in w for w in r.stats["warnings"])
+    assert built == [False]   # the solver's own model only, no finer one
+    assert energy_residual(r.stats) < 1e-12
