@@ -13,6 +13,8 @@ where a ray crosses a silhouette. A ray that passes a window pane goes on, weigh
 transmittance; an escaping ray sees the sky."""
 import numpy as np
 
+from . import lights
+
 from . import hemicube
 
 # turned off the table's axes and diagonals, as the sky's hemi-cubes are: no ray runs along a seam
@@ -95,9 +97,14 @@ class SeenRadiance:
     from its corner values (CornerValues.cv, (E,4,3)) at the hit. The hit's place in its element
     comes from an affine map per element, set up once (exact on the triangles and the
     parallelograms of the element grids; on another quad a close blend that still sums to one),
-    instead of an inverse bilinear solve per ray."""
+    instead of an inverse bilinear solve per ray.
 
-    def __init__(self, disc, corner_values):
+    lamps: the model, where the light of point, spot and sun lights is left out of the corner values
+    and evaluated at each hit instead (a shadow ray per light): an element's one sample of a sharp
+    shadow, interpolated across elements metres wide, misplaces the sunlit ground a gather sees
+    (subset-4000 of the real scene: point nRMS 5.3 % -> 2.5 %; the whole scene 13.9 % -> 11.4 %)."""
+
+    def __init__(self, disc, corner_values, lamps=None):
         Q = disc.e_verts
         self.quad = disc.e_nv == 4
         a = Q[:, 1] - Q[:, 0]
@@ -110,6 +117,7 @@ class SeenRadiance:
         self.dv = (aa[:, None] * b - ab[:, None] * a) / det
         self.origin = Q[:, 0].copy()
         self.cv = corner_values
+        self.lamps = lamps
 
     def at(self, e, hits):
         r = hits - self.origin[e]
@@ -136,6 +144,10 @@ def _seen_at(disc, seen, tri, hits, dirs):
     out = np.zeros((len(tri), 3))
     if ok.size:
         out[ok] = seen.at(e[ok], hits[ok])
+        if seen.lamps is not None:
+            m, eo = seen.lamps, e[ok]
+            n = disc.e_normal[eo]
+            out[ok] += m.rho[eo] * lights.lamp_irradiance(m, hits[ok], n, m.eps[eo, None] * n) / np.pi
     return out
 
 

@@ -12,6 +12,8 @@ from .errors import RadiosityError
 from .formfactors import per_band
 from .interpolation import CornerValues, locate
 
+SEEN_LAMP_SLICE = 1 << 16   # elements whose lamp light one step of building the gather's view evaluates
+
 
 class Result:
     def __init__(self, solver, preview=False):
@@ -232,16 +234,25 @@ class Result:
     def _iter_seen_radiance(self):
         """Build, in steps, what each element shows a gathering point (self._seen, a
         gather.SeenRadiance): its outgoing radiance, less the emission of emitters whose direct
-        light _direct_at evaluates exactly at the point."""
+        light _direct_at evaluates exactly at the point, and less the light of point, spot and sun
+        lights, which each hit evaluates at itself."""
         if self._seen is not None:
             return
-        d = self._model.disc
+        m, d = self._model, self._model.disc
         seen = self.element_radiance.copy()
         if self._solver.exact_emitters:
             exact = np.isin(d.e_patch, np.fromiter(self._solver.exact_emitters, np.int64))
-            seen[exact] -= self._model.emit[exact]
+            seen[exact] -= m.emit[exact]
+        lamps = m if (m.lights["point"] or m.lights["sun"]) else None
+        if lamps is not None:
+            alive = np.flatnonzero(self.element_area > 0)
+            for a in range(0, alive.size, SEEN_LAMP_SLICE):
+                e = alive[a:a + SEEN_LAMP_SLICE]
+                n = d.e_normal[e]
+                seen[e] -= m.rho[e] * lights.lamp_irradiance(m, m.rep[e], n, self._solver.ff.recv_offset[e]) / np.pi
+                yield
         corners = yield from CornerValues.iter_new(d, self.element_area, np.maximum(seen, 0.0))
-        self._seen = gather.SeenRadiance(d, corners.cv)
+        self._seen = gather.SeenRadiance(d, corners.cv, lamps)
 
     def _direct_at(self, p, n, off, shadow_samples=None):
         """Direct radiance factor at points: sum over exact emitter patches of L_e x F, plus the

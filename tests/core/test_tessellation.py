@@ -184,6 +184,7 @@ def test_corners_at_one_point_of_a_flat_surface_share_one_gather():
     around = np.flatnonzero((polys == v).any(axis=1))
     assert len(around) >= 3
     pts = np.repeat(V[v][None], len(around), axis=0)
+    result.radiance_at(pts[:1], mesh.first_face + around[:1])   # the gather's view of the elements, built once
     rays = solver.model.caster.rays
     L = result.radiance_at(pts, mesh.first_face + around)
     shared = solver.model.caster.rays - rays
@@ -219,6 +220,7 @@ def test_corners_of_a_faceted_surface_share_a_gather_and_keep_their_own_light():
     angle = np.degrees(np.arccos(np.clip(n[around] @ n[around].mean(0) / np.linalg.norm(n[around].mean(0)), -1, 1)))
     assert len(around) >= 4 and 0.5 < angle.max() < 12, angle
     pts = np.repeat(V[v][None], len(around), axis=0)
+    result.radiance_at(pts[:1], floor + around[:1])   # the gather's view of the elements, built once
     rays = solver.model.caster.rays
     shared = result.radiance_at(pts, floor + around)
     cast = solver.model.caster.rays - rays
