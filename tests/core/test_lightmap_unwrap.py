@@ -149,20 +149,7 @@ def test_charts_do_not_overlap_and_keep_apart():
     cases = [(m.vertices, m.polygons) for m in meshes] + [(V, F)]
     for verts, polys in cases:
         uw = unwrap(verts, polys, regions(polys), texel_density=300, padding=2)
-        texel, tri, _ = rasterize(uw)
-        chart = uw.chart[uw.tri_polygon[tri]]
-        order = np.lexsort((chart, texel))
-        t, c = texel[order], chart[order]
-        dup = (t[1:] == t[:-1]) & (c[1:] != c[:-1])
-        assert not dup.any(), f"{dup.sum()} texels in two charts"
-        W, H = uw.size
-        img = np.full((H, W), -1)
-        img.reshape(-1)[t] = c
-        for dx, dy in [(1, 0), (0, 1), (1, 1), (1, -1)]:
-            a = img[max(dy, 0):H + min(dy, 0), dx:]
-            b = img[max(-dy, 0):H - max(dy, 0), :W - dx]
-            clash = (a >= 0) & (b >= 0) & (a != b)
-            assert not clash.any()
+        _charts_apart(uw)
         if len(polys) > 1:
             assert uw.chart_count >= 1
 
