@@ -74,13 +74,7 @@ def _trace(cutter, n_t, p_t):
 
 def _segment_meets(poly, n, a, b):
     """Does segment ab (in the polygon's plane) pass through the interior of convex poly?"""
-    return bool(_segment_meets_any([poly], n, a, b)[0])
-
-
-def _segment_meets_any(polys, n, a, b):
-    """Per convex polygon of `polys` (a list, all in one plane of normal n): does segment ab pass
-    through its interior?"""
-    return _meets(_edges(polys, n), a, b)
+    return bool(_meets(_edges([poly], n), a, b)[0])
 
 
 def _edges(polys, n):

@@ -13,9 +13,7 @@ where a ray crosses a silhouette. A ray that passes a window pane goes on, weigh
 transmittance; an escaping ray sees the sky."""
 import numpy as np
 
-from . import lights
-
-from . import hemicube
+from . import hemicube, lights
 
 # turned off the table's axes and diagonals, as the sky's hemi-cubes are: no ray runs along a seam
 # where two faces' element grids meet without shared vertices
@@ -102,7 +100,7 @@ class SeenRadiance:
     lamps: the model, where the light of point, spot and sun lights is left out of the corner values
     and evaluated at each hit instead (a shadow ray per light): an element's one sample of a sharp
     shadow, interpolated across elements metres wide, misplaces the sunlit ground a gather sees
-    (subset-4000 of the real scene: point nRMS 5.3 % -> 2.5 %; the whole scene 13.9 % -> 11.4 %)."""
+    (measured: docs/scale.md)."""
 
     def __init__(self, disc, corner_values, lamps=None):
         Q = disc.e_verts
