@@ -32,7 +32,7 @@ from dataclasses import dataclass
 import bpy
 import numpy as np
 
-from . import albedo, rc
+from . import albedo, defaults, rc
 from .extract import foreach, sharp_edges
 
 UV_NAME = "RadiosityUV"
@@ -41,13 +41,13 @@ UV_BASE_NAME = "RadiosityUV.base"   # first map of a mesh without UV maps, so Ra
 OUR_UV_MAPS = (UV_NAME, UV_BACK_NAME, UV_BASE_NAME)
 PAGE_PROP = "radiosity_lightmap_page"      # on the mesh: the page (image) its RadiosityUV maps into
 ATLAS_PROP = "radiosity_lightmap_atlas"    # on the mesh: "shared" or "object", how its page was made
-ATLAS_MODES = ("shared", "object")
+ATLAS_MODES = defaults.ATLAS_MODES
 IMAGE_TAG = "radiosity_lightmap"
 PREVIEW_TAG = "radiosity_preview"
 PREVIEW_STATE = "radiosity_preview_state"
 SIZE_PROP = "radiosity_lightmap_size"   # on the mesh: (width, height, padding) RadiosityUV was packed for
 DARK_BACK_PROP = "radiosity_lightmap_dark_back"   # on the mesh: two-sided, back without texels (black)
-CONTENTS = ("radiance", "irradiance", "indirect")
+CONTENTS = defaults.CONTENTS
 # Blender's names for linear Rec.709 (sRGB primaries): 4.0+ (4.2, 5.0) and older
 LINEAR_NAMES = ("Linear Rec.709", "Linear", "scene_linear")
 
@@ -79,7 +79,8 @@ def _mesh_topology(mesh):
             foreach(mesh.edges, "vertices", width=2), sharp_edges(mesh) | seam)
 
 
-def unwrap_chunk(chunk, mesh, texel_density, padding=4, max_size=4096, back=None):
+def unwrap_chunk(chunk, mesh, texel_density, padding=defaults.LIGHTMAP_PADDING, max_size=defaults.LIGHTMAP_MAX_SIZE,
+                 back=None):
     """Unwrap one extracted object (an extract.Chunk of a writable mesh with the base mesh's
     topology) into a Layout with an image of its own. Charts never cross sharp edges, UV seams or
     material boundaries; the back sides of a two-sided mesh get charts of their own in the same
@@ -87,7 +88,8 @@ def unwrap_chunk(chunk, mesh, texel_density, padding=4, max_size=4096, back=None
     return _core("unwrap").run(iter_unwrap_chunk(chunk, mesh, texel_density, padding, max_size, back))
 
 
-def iter_unwrap_chunk(chunk, mesh, texel_density, padding=4, max_size=4096, back=None):
+def iter_unwrap_chunk(chunk, mesh, texel_density, padding=defaults.LIGHTMAP_PADDING,
+                      max_size=defaults.LIGHTMAP_MAX_SIZE, back=None):
     """unwrap_chunk as a generator: yields None while xatlas works, returns the Layout."""
     unwrap = _core("unwrap")
     prepared = _prepare(chunk, mesh, back)
@@ -580,10 +582,11 @@ def _page_names(prefix, count, taken):
     return out
 
 
-def iter_bake_objects(result, targets, directory, *, texel_density=32.0, padding=4, max_size=4096,
-                      content="radiance", half=True, preview=False, samples=3, stitch_across=True,
+def iter_bake_objects(result, targets, directory, *, texel_density=defaults.TEXEL_DENSITY,
+                      padding=defaults.LIGHTMAP_PADDING, max_size=defaults.LIGHTMAP_MAX_SIZE,
+                      content=defaults.LIGHTMAP_CONTENT, half=True, preview=False, samples=3, stitch_across=True,
                       unwrap_again=False, rgbm_range=None, skip_dark_backs=True, back_texels=False,
-                      atlas="shared", page_prefix=None, face_emission=None):
+                      atlas=defaults.LIGHTMAP_ATLAS, page_prefix=None, face_emission=None):
     """Lightmaps for writeback.Writer.targets [(chunk, object)] after a solve, as a generator that
     yields a Progress between steps of at most a few tenths of a second (xatlas runs in a child
     process meanwhile; texels are evaluated in chunks) and returns (records, report lines):

@@ -4,7 +4,9 @@ import pytest
 
 bpy = pytest.importorskip("bpy")
 
-from addon import bake, cli, defaults, properties  # noqa: E402
+import inspect  # noqa: E402
+
+from addon import bake, cli, defaults, lightmap_bake, properties  # noqa: E402
 
 
 def test_panel_and_batch_command_share_their_defaults(clean):
@@ -29,6 +31,35 @@ def test_a_bake_without_scene_settings_takes_the_panels_lightmap_defaults(clean,
     assert props.lightmap_padding == defaults.LIGHTMAP_PADDING == panel["padding"] == bare["padding"]
     assert props.lightmap_max_size == defaults.LIGHTMAP_MAX_SIZE == panel["max_size"] == bare["max_size"]
     assert panel == bare
+
+
+def test_the_lightmap_code_takes_its_defaults_from_the_same_place(clean):
+    """One source of truth: the panel's property defaults (as Blender registered them), the batch
+    command's, a script's bake without scene settings and lightmap_bake's own signatures all read
+    addon/defaults.py, so changing a value there changes every one of them."""
+    rna = clean.radiosity.bl_rna.properties
+    args = cli.build_parser().parse_args(["x.blend"])
+    bare = bake.lightmap_options(None, lightmap_dir="/tmp")
+    expect = {"padding": defaults.LIGHTMAP_PADDING, "max_size": defaults.LIGHTMAP_MAX_SIZE,
+              "texel_density": defaults.TEXEL_DENSITY, "content": defaults.LIGHTMAP_CONTENT,
+              "atlas": defaults.LIGHTMAP_ATLAS}
+    panel = {"padding": rna["lightmap_padding"].default, "max_size": rna["lightmap_max_size"].default,
+             "texel_density": rna["texel_density"].default, "content": rna["lightmap_content"].default,
+             "atlas": rna["lightmap_atlas"].default.lower()}
+    assert panel["padding"] == expect["padding"] and panel["max_size"] == expect["max_size"]
+    assert panel["content"] == expect["content"]
+    assert panel["texel_density"] == pytest.approx(expect["texel_density"]) and panel["atlas"] == expect["atlas"]
+    assert args.texel_density == pytest.approx(expect["texel_density"])
+    assert args.lightmap_content == expect["content"] and args.lightmap_atlas == expect["atlas"]
+    assert {k: bare[k] for k in expect} == expect
+    for fn in (lightmap_bake.iter_bake_objects, lightmap_bake.unwrap_chunk, lightmap_bake.iter_unwrap_chunk):
+        params = inspect.signature(fn).parameters
+        for name, value in expect.items():
+            if name in params:
+                assert params[name].default in (value, inspect.Parameter.empty), (fn.__name__, name)
+    params = inspect.signature(lightmap_bake.iter_bake_objects).parameters
+    assert {n for n in expect if n in params} == set(expect)   # every one of them has its default there
+    assert lightmap_bake.ATLAS_MODES == defaults.ATLAS_MODES and lightmap_bake.CONTENTS == defaults.CONTENTS
 
 
 def test_receive_only_is_no_longer_offered(clean):
