@@ -247,6 +247,13 @@ class RADIOSITY_OT_estimate(_SceneOperator, bpy.types.Operator):
     bl_label = "Estimate"
     bl_options = {"REGISTER"}   # it changes nothing: no undo step
 
+    _job = None
+    _timer = None
+
+    @classmethod
+    def poll(cls, context):
+        return super().poll(context) and scene_estimate.running(context.scene) is None
+
     def run(self, context):
         try:
             est = scene_estimate.estimate_scene(context.scene)
@@ -255,6 +262,66 @@ class RADIOSITY_OT_estimate(_SceneOperator, bpy.types.Operator):
             return {"CANCELLED"}
         self.report({"INFO"}, est.text)
         return {"FINISHED"}
+
+    def invoke(self, context, event):
+        # in the UI, in steps from a timer (seconds of planning on a large scene): Blender redraws
+        # between them, the panel shows the progress, Esc cancels
+        if bpy.app.background or context.window is None:
+            return self.execute(context)
+        _object_mode(context)
+        job = self._job = scene_estimate.EstimateJob(context.scene)
+        scene_estimate._running[context.scene.name_full] = job
+        wm = context.window_manager
+        self._timer = wm.event_timer_add(STEP_SECONDS, window=context.window)
+        wm.modal_handler_add(self)
+        return {"RUNNING_MODAL"}
+
+    def modal(self, context, event):
+        if event.type == "ESC":
+            self._job.cancel()
+            self._end(context)
+            self.report({"INFO"}, "Estimate cancelled")
+            return {"CANCELLED"}
+        if event.type != "TIMER":
+            return {"PASS_THROUGH"}
+        try:
+            done = self._job.step(STEP_SECONDS)
+        except bake.BakeError as e:
+            self._end(context)
+            self.report({"WARNING"}, f"No estimate: {e}")
+            return {"CANCELLED"}
+        except Exception as e:  # noqa: BLE001  (a bug must reach the user as a message, not a crash)
+            traceback.print_exc()
+            self._end(context)
+            self.report({"ERROR"}, f"Radiosity estimate failed: {e}")
+            return {"CANCELLED"}
+        if done:
+            self._end(context)
+            self.report({"INFO"}, self._job.result.text)
+            return {"FINISHED"}
+        context.workspace.status_text_set(f"{self._job.message}  (Esc cancels)")
+        self._redraw(context)
+        return {"PASS_THROUGH"}
+
+    def cancel(self, context):
+        # Blender ends the operator itself (another file opened, the window closed)
+        if self._job is not None:
+            self._job.cancel()
+            scene_estimate._running.pop(self._job.scene.name_full, None)
+
+    def _end(self, context):
+        if self._timer is not None:
+            context.window_manager.event_timer_remove(self._timer)
+            self._timer = None
+        scene_estimate._running.pop(context.scene.name_full, None)
+        context.workspace.status_text_set(None)
+        self._redraw(context)
+
+    @staticmethod
+    def _redraw(context):
+        for area in context.screen.areas if context.screen is not None else ():
+            if area.type == "PROPERTIES":
+                area.tag_redraw()
 
 
 _classes = (RADIOSITY_OT_bake, RADIOSITY_OT_estimate, RADIOSITY_OT_clear, RADIOSITY_OT_advanced_from_preset,

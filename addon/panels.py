@@ -22,12 +22,16 @@ class RENDER_PT_radiosity(_PropertiesPanel, bpy.types.Panel):
         if not props.is_baking:
             # this scene's estimate (scene_estimate), for the settings as they are now
             est = scene_estimate.cached(context.scene)
+            job = scene_estimate.running(context.scene)
             row = layout.row()
-            if est is not None:
+            if job is not None:   # the Estimate button's steps under way
+                row.progress(factor=job.fraction, text=f"{job.message} (Esc cancels)")
+            elif est is not None:
                 row.label(text=est.text, icon="TIME")
             else:
                 row.label(text="Time and error for this scene:", icon="TIME")
-            row.operator("radiosity.estimate", text="" if est is not None else "Estimate", icon="FILE_REFRESH")
+            if job is None:
+                row.operator("radiosity.estimate", text="" if est is not None else "Estimate", icon="FILE_REFRESH")
         layout.prop(props, "target")
         layout.prop(props, "selection")
         row = layout.row(align=True)

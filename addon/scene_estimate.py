@@ -6,9 +6,19 @@ evaluation at their corners and texels, and the lightmap phase from its estimate
 The lightmap phase costs a child process per object for the unwrap, then a fixed time per texel
 (evaluated against the solution with several samples, stitched, written): the two constants below
 are measured on the add-on's own test scenes on a 2-core machine and are only a guide.
+
+The Estimate button runs it in steps (EstimateJob, stepped by the operator's timer): the scene is
+read on Blender's thread (bpy), then the core's plan, seconds of numpy on a large scene, runs on a
+thread of its own while the steps only look at it, so the UI redraws and Esc is seen throughout.
 """
+import threading
+import time
 SECONDS_PER_OBJECT = 0.25
 SECONDS_PER_TEXEL = 6e-6
+# the plan's pace (radiosity_core.plan_estimate), for the progress bar only: about 1.4e-5 s per core
+# face on a 2-core machine
+PLAN_SECONDS_PER_FACE = 1.5e-5
+READ_SHARE = 0.25     # the progress bar's share of reading the scene; the plan has the rest
 
 
 def lightmap_seconds(texels, objects):
@@ -64,7 +74,7 @@ def cached(scene):
     return _cache.get(signature(scene))
 
 
-def _estimate(extraction, settings, lightmaps, est, preflight, corners=0, plan=None):
+def _estimate(extraction, settings, lightmaps, est, preflight, corners=0, plan=None, counts=None):
     """The bake's time on this extraction, priced as the bake prices it once the solver is built
     (BakeJob._build_solver): the core's counts planned without building them (plan:
     radiosity_core.plan_estimate; the patches and elements the mesher will make, its near
@@ -72,8 +82,8 @@ def _estimate(extraction, settings, lightmaps, est, preflight, corners=0, plan=N
     `corners` the colour attributes take and at the lightmaps' texels (est.evaluation_seconds: the
     final gather's rays where the plan gathers), and the lightmap phase's own time (lightmaps:
     (targets, density_of, max_size) or None). The error is the model's."""
-    plan = plan or _plan_module()
-    counts = plan.plan_counts(extraction.scene, settings)
+    if counts is None:
+        counts = (plan or _plan_module()).plan_counts(extraction.scene, settings)
     lm = 0.0
     if lightmaps is not None:
         targets, density_of, max_size = lightmaps
@@ -107,10 +117,27 @@ def _corners(chunks):
 
 
 def estimate_scene(scene):
-    """Extract `scene` as a bake would, estimate it, remember it for the panel. Raises BakeError."""
-    from . import bake, extract
+    """Extract `scene` as a bake would, estimate it, remember it for the panel (all at once, for
+    scripts and tests; the Estimate button steps iter_estimate_scene). Raises BakeError."""
+    steps = iter_estimate_scene(scene)
+    while True:
+        try:
+            next(steps)
+        except StopIteration as stop:
+            return stop.value
+
+
+def iter_estimate_scene(scene, poll=0.01):
+    """estimate_scene as a generator: yields (stage, fraction done) between steps and returns the
+    Estimate. Reading the scene is one step on this thread; the core's plan runs on a thread of its
+    own, the generator yielding every `poll` seconds while it runs. Closing the generator (Esc)
+    removes what the extraction made and leaves the panel's estimate as it was; a plan under way
+    then ends by itself, its counts unread."""
+    from . import bake, extract, preflight, rc
     props = scene.radiosity
+    sig = signature(scene)
     settings = bake.settings_for(props, props.quality)
+    yield "reading the scene", 0.0
     depsgraph, view_layer = bake._depsgraph(scene)
     ex = extract.extract(scene, depsgraph, selected_only=props.selection == "SELECTED", view_layer=view_layer)
     try:
@@ -123,15 +150,82 @@ def estimate_scene(scene):
                 own = float(getattr(ob.radiosity, "texel_density", 0.0) or 0.0)
                 return own if own > 0 else props.texel_density
             lightmaps = (targets, density_of, props.lightmap_max_size)
-        from . import preflight, rc
         corners = _corners(ex.chunks) if props.target in ("VERTEX", "BOTH") else 0
-        result = _estimate(ex, settings, lightmaps, rc.estimate, preflight, corners)
+        yield "planning patches and elements", READ_SHARE
+        plan = _plan_module()
+        expected = max(PLAN_SECONDS_PER_FACE * ex.scene.face_count, 0.05)
+        t0, box = time.perf_counter(), {}
+
+        def work():
+            try:
+                box["counts"] = plan.plan_counts(ex.scene, settings)
+            except BaseException as e:  # noqa: BLE001  (raised again on Blender's thread)
+                box["error"] = e
+
+        thread = threading.Thread(target=work, name="radiosity-estimate-plan", daemon=True)
+        thread.start()
+        while thread.is_alive():
+            thread.join(poll)
+            f = min((time.perf_counter() - t0) / expected, 1.0)
+            yield "planning patches and elements", READ_SHARE + (1 - READ_SHARE) * 0.95 * f
+        if "error" in box:
+            raise box["error"]
+        result = _estimate(ex, settings, lightmaps, rc.estimate, preflight, corners, counts=box["counts"])
     finally:
         # the extraction made meshes for the baked copies a bake would create; the estimate makes none
         extract.discard_copy_meshes(ex.chunks)
     _cache.clear()
-    _cache[signature(scene)] = result
+    _cache[sig] = result
     return result
+
+
+class EstimateJob:
+    """The Estimate button's work, advanced by step() from the operator's timer: each step runs
+    the estimate for about `seconds` (at least one of its steps), so Blender redraws between two;
+    cancel() is Esc. `fraction` and `message` are for the progress bar."""
+
+    def __init__(self, scene):
+        self.scene = scene
+        self._steps = iter_estimate_scene(scene)
+        self.stage, self.fraction = "starting", 0.0
+        self.result, self.done, self.cancelled = None, False, False
+        self.t0 = time.perf_counter()
+
+    def step(self, seconds=0.03):
+        """True once the estimate is done (then `result` holds it) or cancelled. Raises BakeError."""
+        if self.done:
+            return True
+        t0 = time.perf_counter()
+        while True:
+            try:
+                self.stage, f = next(self._steps)
+            except StopIteration as stop:
+                self.result, self.done, self.fraction = stop.value, True, 1.0
+                return True
+            except BaseException:
+                self.done = True
+                raise
+            self.fraction = max(self.fraction, float(f))
+            if time.perf_counter() - t0 >= seconds:
+                return False
+
+    @property
+    def message(self):
+        return f"Radiosity estimate: {self.stage}, {self.fraction:.0%}"
+
+    def cancel(self):
+        if not self.done:
+            self._steps.close()
+            self.done = self.cancelled = True
+
+
+_running = {}   # scene name -> the EstimateJob the Estimate button is stepping (the panel shows it)
+
+
+def running(scene):
+    """The estimate under way for `scene` (the panel's progress bar), or None."""
+    job = _running.get(scene.name_full)
+    return job if job is not None and not job.done else None
 
 
 def bpy_object(name):

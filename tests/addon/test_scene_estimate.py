@@ -1,6 +1,8 @@
 """The panel's estimate is this scene's (issue 16): the Estimate operator reads the scene as a bake
 would and the core's fitted model prices it; the panel shows it until the scene or the settings
 change; the report says estimated against taken."""
+import time
+
 import pytest
 
 bpy = pytest.importorskip("bpy")
@@ -95,3 +97,75 @@ def test_the_estimate_counts_the_patches_the_core_makes(build):
     finally:
         job.cancel()
         job.abandon()
+
+
+# -- the Estimate button in steps (its modal operator steps an EstimateJob from a timer) ------------
+STEP = 0.03          # operators.STEP_SECONDS
+LONGEST = 0.5        # a step's wall time on a loaded 2-core machine (as in test_never_frozen)
+
+
+def _spheres(build, n):
+    """A room of n spheres of 4,032 triangles each: the core's plan takes a good part of a second."""
+    _room(build, boxes=0)
+    for i in range(n):
+        bpy.ops.mesh.primitive_uv_sphere_add(segments=64, ring_count=32, radius=0.3,
+                                             location=(0.6 + 0.7 * (i % 5), 0.6 + 0.9 * (i // 5), 1.0))
+    font = bpy.data.curves.new("Sign", "FONT")   # a text: the extraction makes a mesh for its baked copy
+    font.body = "Radiosity"
+    sign = bpy.data.objects.new("Sign", font)
+    sign.location = (1.0, 3.5, 0.5)
+    bpy.context.scene.collection.objects.link(sign)
+
+
+def _meshes():
+    return sorted(m.name for m in bpy.data.meshes)
+
+
+def test_the_estimate_button_runs_in_short_steps_and_shows_its_progress(build):
+    """Issue 16, never frozen: the Estimate button's work is stepped (reading the scene, then the
+    core's plan on a thread of its own while the steps only look at it), each step short, the
+    progress rising, and its result the one-go estimate's; the panel shows it when done."""
+    from addon import operators
+    assert operators.STEP_SECONDS == STEP
+    _spheres(build, 10)
+    scene = bpy.context.scene
+    scene.radiosity.quality = "draft"
+    before = _meshes()
+    job = scene_estimate.EstimateJob(scene)
+    assert not job.step(0.0) and job.stage == "reading the scene"   # one step at a time with 0 s
+    longest, stages, fractions, planning = 0.0, [job.stage], [job.fraction], 0
+    while True:
+        t0 = time.perf_counter()
+        done = job.step(STEP)
+        longest = max(longest, time.perf_counter() - t0)
+        fractions.append(job.fraction)
+        if job.stage not in stages:
+            stages.append(job.stage)
+        planning += not done and job.stage.startswith("planning")
+        if done:
+            break
+        assert job.message.startswith("Radiosity estimate: ")
+    assert stages[:2] == ["reading the scene", "planning patches and elements"]
+    assert planning >= 3, "the plan ran within one or two steps: nothing showed the steps between"
+    assert longest < LONGEST, f"an estimate step took {longest:.2f} s"
+    assert all(b >= a for a, b in zip(fractions, fractions[1:])) and fractions[-1] == 1.0
+    assert scene_estimate.cached(scene) is job.result
+    once = scene_estimate.estimate_scene(scene)
+    assert (once.patches, once.elements, once.seconds, once.text) == \
+        (job.result.patches, job.result.elements, job.result.seconds, job.result.text)
+    assert _meshes() == before   # the baked copy's mesh the extraction made is gone
+
+
+def test_esc_during_the_estimate_leaves_the_panel_and_the_file_as_they_were(build):
+    _spheres(build, 10)
+    scene = bpy.context.scene
+    scene.radiosity.quality = "draft"
+    before, shown = _meshes(), scene_estimate.cached(scene)
+    job = scene_estimate.EstimateJob(scene)
+    while not job.stage.startswith("planning"):
+        assert not job.step(0.0)
+    assert not job.step(0.0)             # the plan's thread is under way
+    job.cancel()                          # what Esc does
+    assert job.done and job.cancelled and job.result is None and job.step(STEP)
+    assert scene_estimate.cached(scene) is shown and scene_estimate.running(scene) is None
+    assert _meshes() == before
