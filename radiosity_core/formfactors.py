@@ -33,6 +33,12 @@ def per_band(F):
     return F[:, None] if F.ndim == 1 else F
 
 
+def band_sum(a):
+    """Column sums of a (n, bands) array: numpy's sum(axis=0) over a few columns runs 5-15x slower
+    than summing each column, and it ran once per shot over every element."""
+    return np.array([a[:, c].sum() for c in range(a.shape[1])])
+
+
 @dataclass
 class Row:
     ids: np.ndarray        # receiving elements
@@ -55,17 +61,25 @@ class Row:
         if self.F.ndim == 2:
             self.F = np.ascontiguousarray(self.F[:, :nb])
             self.black = np.broadcast_to(np.asarray(self.black, np.float64), (3,))[:nb].copy()
+        if self.near is not None:
+            # the near field's receivers first (its near ones, then its far ones), so a shot books
+            # its correction on a leading slice of the row
+            order = self.near.lead(self.ids)
+            self.ids, self.F = self.ids[order], self.F[order]
         F = per_band(self.F.astype(np.float64))
         FR = F * rho[self.ids]
         passed = (F * tau[self.ids]).sum(axis=0) if tau is not None else 0.0
         self.absorb = F.sum(axis=0) - FR.sum(axis=0) - passed
         pid = e_patch[self.ids]
         self.pids, inv = np.unique(pid, return_inverse=True)
-        self.G = np.stack([np.bincount(inv, weights=FR[:, c], minlength=len(self.pids))
-                           for c in range(FR.shape[1])], 1)
+        # per receiving patch and band (bands, patches): the reflected fraction a shot adds there
+        self.GT = np.stack([np.bincount(inv, weights=FR[:, c], minlength=len(self.pids))
+                            for c in range(FR.shape[1])])
         # exactly what is neither received (and kept) nor absorbed by black backs
         esc = 1.0 - self.black - F.sum(axis=0) + passed
         self.escaped = float(esc[0]) if np.size(esc) == 1 else esc
+        if self.near is not None:
+            self.near.patch_of = inv[:self.near.count]
 
     def incident(self, flux):
         """Flux (n, bands) arriving at the receivers when the patch sends `flux` (bands,)."""
@@ -73,7 +87,7 @@ class Row:
 
     def nbytes(self):
         extra = self.near.nbytes() if self.near is not None else 0
-        return self.ids.nbytes + self.F.nbytes + self.G.nbytes + self.pids.nbytes + extra
+        return self.ids.nbytes + self.F.nbytes + self.GT.nbytes + self.pids.nbytes + extra
 
 
 class FormFactors:

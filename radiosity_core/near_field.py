@@ -50,9 +50,28 @@ class NearField:
     sdev: np.ndarray       # (k,) s_e - s
     far_ids: np.ndarray    # (m,) the row's other receivers
     far_w: np.ndarray      # (m,) their share of the row's other part
+    patch_of: np.ndarray | None = None  # (n + m,) each one's patch among its row's (Row.prepare)
+
+    @property
+    def count(self):
+        """Receivers the correction changes: the near ones, then the far ones (correction_bands)."""
+        return len(self.ids) + len(self.far_ids)
 
     def nbytes(self):
-        return sum(a.nbytes for a in (self.ids, self.F, self.src, self.N, self.sdev, self.far_ids, self.far_w))
+        extra = 0 if self.patch_of is None else self.patch_of.nbytes
+        return extra + sum(a.nbytes for a in (self.ids, self.F, self.src, self.N, self.sdev, self.far_ids, self.far_w))
+
+    def lead(self, row_ids):
+        """The order of row_ids (the row's receivers) that puts this one's near receivers first, in
+        their order, then its far ones, then the rest (receivers behind window panes)."""
+        mine = np.concatenate([self.ids, self.far_ids])
+        order = np.argsort(row_ids, kind="stable")
+        pos = order[np.searchsorted(row_ids, mine, sorter=order)]
+        if not np.array_equal(row_ids[pos], mine):
+            raise AssertionError("near-field receivers missing from their row")
+        rest = np.ones(len(row_ids), bool)
+        rest[pos] = False
+        return np.concatenate([pos, np.flatnonzero(rest)])
 
     def correction(self, phi):
         """What the receivers get beyond the uniform shot when the elements send phi (k, bands):
@@ -61,6 +80,13 @@ class NearField:
         near = self.N.astype(np.float64) @ phi - self.F[:, None] * Phi[None, :]
         far = -self.far_w[:, None] * (self.sdev @ phi)[None, :]
         return near, far
+
+    def correction_bands(self, phi):
+        """correction(phi) band-major, the near receivers then the far ones: (bands, n + m)."""
+        Phi = phi.sum(axis=0)
+        near = phi.T @ self.N.T.astype(np.float64) - Phi[:, None] * self.F[None, :]
+        far = -(self.sdev @ phi)[:, None] * self.far_w[None, :]
+        return np.concatenate([near, far], axis=1)
 
 
 def element_shares(ff, src, pts, nrm):

@@ -13,7 +13,7 @@ from collections import OrderedDict
 import numpy as np
 
 from . import estimate, lights
-from .formfactors import FormFactors, per_band
+from .formfactors import FormFactors, band_sum, per_band
 from .analysis import analyze_model
 from .model import Model
 from .near_field import SweepCorrection
@@ -25,6 +25,18 @@ from .stages import Progress, Stages
 
 LIGHTS_SLICE = 32768   # elements whose direct light one step computes, at most
 LIGHTS_STEP_RAYS = 1_000_000   # sky rays one step of the lights stage casts, at most (its slices give the same answer)
+
+
+def _flat(solver, name):
+    """The solver's (n, bands) array `name` as a flat view to index and write through (made
+    contiguous first where something assigned it a strided one, e.g. a slice of the model's rho)."""
+    a = getattr(solver, name)
+    if not a.flags.c_contiguous:
+        a = np.ascontiguousarray(a)
+        setattr(solver, name, a)
+    v = a.view()
+    v.shape = (-1,)
+    return v
 
 
 class Solver:
@@ -166,41 +178,67 @@ class Solver:
         direct: booked as direct light, which radiance_at re-evaluates at each point (so its row
         draws penumbrae with direct_shadow_samples rays)."""
         row = self._row(j, all_exact, coarse, penumbra=direct)
-        inc = row.incident(flux)
-        refl = inc * self.rho[row.ids]
-        self.total[row.ids] += refl
-        self.unsent[row.ids] += refl
-        self.received[row.ids] += inc
-        if direct:
-            self.direct[row.ids] += refl
-            self.received_direct[row.ids] += inc
-        self.p_unsent[row.pids] += row.G * flux[None, :]
-        if not direct:
-            self.shot_indirect[j] += flux
+        nb, n = self.bands, len(row.ids)
+        # band-major (bands, n) arrays and flat indices into the (elements, bands) state: numpy runs
+        # an (n, 3) x (3,) broadcast or a 2-D fancy index about 10x slower than the same work on
+        # long rows, and this runs once per shot
+        fl = (row.ids.astype(np.int64) * nb)[None, :] + np.arange(nb)[:, None]
+        fl = fl.ravel()
+        F = row.F.astype(np.float64)
+        inc = flux[:, None] * F[None, :] if F.ndim == 1 else np.ascontiguousarray((F * flux[None, :]).T)
+        rho = np.take(_flat(self, "rho"), fl).reshape(nb, n)
+        received = _flat(self, "received")
+        rec = np.take(received, fl).reshape(nb, n)
         self.absorbed += flux * (row.absorb + row.black)
         self.escaped += flux * row.escaped
+        dp = None
         if phi is not None and row.near is not None:
-            near, far = row.near.correction(phi)
-            self._correct(row.near.ids, near)
-            self._correct(row.near.far_ids, far)
+            # the near field's correction (its receivers are the row's own, opaque and unique,
+            # near_field.resolve): no receiver's incident flux may go below zero, and what that
+            # clamp changes is booked as escaped, so the balance stays exact
+            q = row.near
+            lead = inc[:, :q.count]     # Row.prepare put the near field's receivers first
+            delta = np.maximum(q.correction_bands(phi), -(rec[:, :q.count] + lead))
+            lead += delta
+            dr = delta * rho[:, :q.count]
+            self.absorbed += (delta - dr).sum(axis=1)
+            self.escaped -= delta.sum(axis=1)
+            k = len(row.pids)
+            at = (q.patch_of[None, :] + (np.arange(nb) * k)[:, None]).ravel()
+            dp = np.bincount(at, weights=dr.ravel(), minlength=nb * k).reshape(nb, k)
+        refl = (inc * rho).ravel()
+        _flat(self, "total")[fl] += refl
+        _flat(self, "unsent")[fl] += refl
+        received[fl] = (rec + inc).ravel()
+        if direct:
+            _flat(self, "direct")[fl] += refl
+            _flat(self, "received_direct")[fl] += inc.ravel()
+        gain = row.GT * flux[:, None]
+        pfl = ((row.pids.astype(np.int64) * nb)[None, :] + np.arange(nb)[:, None]).ravel()
+        _flat(self, "p_unsent")[pfl] += (gain if dp is None else gain + dp).ravel()
+        if not direct:
+            self.shot_indirect[j] += flux
         self.shots += 1
         return row
-
-    def _correct(self, ids, delta):
-        """Receivers `ids` (unique, opaque) get delta (n, bands) more incident flux. It sums to zero
-        over a row up to rounding, and no element's incident flux may go below zero: what that
-        changes is booked as escaped, so the balance stays exact."""
-        delta = np.maximum(delta, -self.received[ids])
-        self._receive(ids, delta, direct=False)
-        self.escaped -= delta.sum(axis=0)
 
     def unsent_flux(self):
         """Flux not yet shot, per band: reflected flux waiting in elements, plus the emission of
         emitting patches that have not shot yet (so the balance holds at every step)."""
-        u = self.unsent.sum(axis=0)
+        u = band_sum(self.unsent)
         if self._emitter_queue:
-            u = u + self.emit_flux[np.isin(self.model.disc.e_patch, self._emitter_queue)].sum(axis=0)
+            u = u + band_sum(self.emit_flux[np.isin(self.model.disc.e_patch, self._emitter_queue)])
         return u
+
+    def _surely_above(self, tolerance):
+        """True when the residual is clearly above `tolerance`, judged from the patches' unsent flux
+        (what shooting keeps, O(patches)) instead of the elements' (O(elements), which per shot was
+        most of a large scene's shooting). The two sums differ only by rounding, hence the margin;
+        refinement redistributes the elements' unsent flux without the patches', so it is not
+        trusted from then on, nor while emitters still wait."""
+        if self.refined_patches is not None or self._emitter_queue:
+            return False
+        e = float(self.emitted.sum() - self.escaped.sum())
+        return e > 0 and float(self.p_unsent.sum()) > tolerance * e * (1 + 1e-6)
 
     def residual(self):
         """Unsent flux relative to the light still in the scene (absorbed, or waiting to be shot), not
@@ -258,7 +296,10 @@ class Solver:
                                        f"surface (faces {names}); the rest escapes: do they face away from the scene?")
 
     def _pick(self):
-        power = self.p_unsent.sum(axis=1)
+        p = self.p_unsent
+        power = p[:, 0].copy()
+        for c in range(1, p.shape[1]):   # as p.sum(axis=1), the same rounding, 5x faster
+            power += p[:, c]
         top = power.max()
         # patches equal by symmetry differ only by rounding, which depends on the number of bands
         # summed: compare on a grid of 1e-9 of the brightest, so the first of them shoots first
@@ -330,7 +371,7 @@ class Solver:
         F = self._sweep_F
         inc = np.stack([np.bincount(self._sweep_ids, weights=(F if F.ndim == 1 else F[:, c]) * phi[self._sweep_owner, c],
                                     minlength=E) for c in range(nb)], 1)
-        if not self._sweep_near.empty:   # as _correct, for all rows at once
+        if not self._sweep_near.empty:   # as in _shoot, for all rows at once
             delta = np.maximum(self._sweep_near.delta(self.unsent, phi), -(self.received + inc))
             self.absorbed += (delta * (1 - self.rho)).sum(axis=0)
             self.escaped -= delta.sum(axis=0)
@@ -377,7 +418,7 @@ class Solver:
 
     def _finished(self):
         s = self.settings
-        if self.residual() < s.tolerance:
+        if not self._surely_above(s.tolerance) and self.residual() < s.tolerance:
             return True
         if s.max_shots is not None and self.shots >= s.max_shots:
             return True
