@@ -54,8 +54,10 @@ class RayCaster:
         else:
             raise ValueError(f"unknown ray-casting backend {backend!r}")
 
-    def intersect(self, origins, dirs, tmax=None):
-        """Nearest hit per ray: (triangle index or -1, distance). dirs need not be unit."""
+    def intersect(self, origins, dirs, tmax=None, any_hit=False):
+        """Nearest hit per ray: (triangle index or -1, distance). dirs need not be unit.
+        any_hit: only whether something is hit (triangle 0 for any hit, distance inf): Embree's
+        occlusion query, which stops at the first hit it meets (2.5-3x the rays per second)."""
         n = len(origins)
         tri = np.empty(n, np.int64)
         dist = np.empty(n, np.float64)
@@ -63,14 +65,14 @@ class RayCaster:
         for s in range(0, n, BATCH):
             sl = slice(s, min(n, s + BATCH))
             tm = None if tmax is None else tmax[sl]
-            tri[sl], dist[sl] = self._cast(origins[sl], dirs[sl], tm)
+            tri[sl], dist[sl] = self._cast(origins[sl], dirs[sl], tm, any_hit)
         self.seconds += time.perf_counter() - t0
         self.rays += n
         return tri, dist
 
     def occluded(self, origins, dirs, tmax):
         """True where something lies along the ray before tmax (in units of |dir|)."""
-        tri, _ = self.intersect(origins, dirs, tmax)
+        tri, _ = self.intersect(origins, dirs, tmax, any_hit=True)
         return tri >= 0
 
     # -- thin filters: rays that continue through transmissive faces ------------------------------
@@ -100,10 +102,11 @@ class RayCaster:
         """(clear (N,), throughput (N,3)): clear where nothing at all lies along the ray before tmax;
         throughput the fraction per band that gets there (1 clear, 0 behind an opaque face, the
         product of the transmittances of the panes it crosses otherwise)."""
+        if self.tri_tau is None:
+            clear = ~self.occluded(origins, dirs, tmax)
+            return clear, np.repeat(clear[:, None].astype(np.float64), 3, axis=1)
         tri, dist = self.intersect(origins, dirs, tmax)
         clear = tri < 0
-        if self.tri_tau is None:
-            return clear, np.repeat(clear[:, None].astype(np.float64), 3, axis=1)
         _, T = self.follow(origins, dirs, tri, dist, tmax)
         return clear, T
 
@@ -161,7 +164,7 @@ class RayCaster:
                      for i, x in enumerate(later))
         return hits, T
 
-    def _cast(self, o, d, tmax):
+    def _cast(self, o, d, tmax, any_hit=False):
         if self.backend != "embree":
             return self._numpy_cast(o, d, tmax)
         o32 = np.ascontiguousarray(o, dtype=np.float32)
@@ -170,13 +173,17 @@ class RayCaster:
         n = len(o32)
         parts = min(THREADS, n // MIN_SPLIT)
         if parts < 2:
-            return self._embree(o32, d32, t32)
+            return self._embree(o32, d32, t32, any_hit)
         cut = np.linspace(0, n, parts + 1).astype(int)
-        jobs = [(o32[a:b], d32[a:b], None if t32 is None else t32[a:b]) for a, b in zip(cut[:-1], cut[1:])]
+        jobs = [(o32[a:b], d32[a:b], None if t32 is None else t32[a:b], any_hit) for a, b in zip(cut[:-1], cut[1:])]
         done = list(_pool().map(lambda j: self._embree(*j), jobs))
         return np.concatenate([p for p, _ in done]), np.concatenate([t for _, t in done])
 
-    def _embree(self, o32, d32, t32):
+    def _embree(self, o32, d32, t32, any_hit=False):
+        if any_hit:
+            kw = {} if t32 is None else {"dists": t32}
+            hit = self._scene.run(o32, d32, query="OCCLUDED", **kw) >= 0
+            return np.where(hit, 0, -1).astype(np.int64), np.full(len(hit), np.inf)
         if t32 is None:
             r = self._scene.run(o32, d32, output=1)
         else:
