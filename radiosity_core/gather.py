@@ -104,48 +104,63 @@ class SeenRadiance:
 
     def __init__(self, disc, corner_values, lamps=None):
         Q = disc.e_verts
-        self.quad = disc.e_nv == 4
+        quad = disc.e_nv == 4
         a = Q[:, 1] - Q[:, 0]
-        b = np.where(self.quad[:, None], Q[:, 3] - Q[:, 0], Q[:, 2] - Q[:, 0])
+        b = np.where(quad[:, None], Q[:, 3] - Q[:, 0], Q[:, 2] - Q[:, 0])
         aa, ab, bb = (a * a).sum(1), (a * b).sum(1), (b * b).sum(1)
         det = aa * bb - ab * ab
         det = np.where(np.abs(det) > 1e-300, det, 1e-300)[:, None]
-        # the dual basis of (a, b) in the element's plane: (u, v) = (du . r, dv . r)
+        # the dual basis of (a, b) in the element's plane: (u, v) = (du . r, dv . r), and its offset
+        # (du . origin, dv . origin), so a hit's (u, v) is one dot product each
         self.du = (bb[:, None] * a - ab[:, None] * b) / det
         self.dv = (aa[:, None] * b - ab[:, None] * a) / det
-        self.origin = Q[:, 0].copy()
-        self.cv = corner_values
+        self.u0 = np.einsum("ij,ij->i", self.du, Q[:, 0])
+        self.v0 = np.einsum("ij,ij->i", self.dv, Q[:, 0])
+        self.triangle = ~quad
+        cv = corner_values
+        # grey scenes carry one band (the three are equal): a third of the lookups
+        if cv.shape[2] == 3 and np.array_equal(cv[..., 0], cv[..., 1]) and np.array_equal(cv[..., 0], cv[..., 2]):
+            cv = cv[..., :1]
+        # the corner values as a bilinear form in (u, v): c0 + u c_u + v c_v + u v c_uv (c_uv = 0
+        # on a triangle, whose third corner is c0 + c_v)
+        c0, c1, c2, c3 = cv[:, 0], cv[:, 1], cv[:, 2], cv[:, 3]
+        tri = self.triangle[:, None]
+        self.coef = np.stack([c0, c1 - c0, np.where(tri, c2, c3) - c0, np.where(tri, 0.0, c0 - c1 + c2 - c3)], axis=1)
         self.lamps = lamps
+        # what a hit on each ray-casting triangle reads: the element on the side the ray comes from
+        g = disc.tri_geom
+        self.tri_normal = disc.geom_normal[g]
+        self.tri_front = disc.geom_front[g]
+        self.tri_back = disc.geom_back[g]
 
     def at(self, e, hits):
-        r = hits - self.origin[e]
-        u = np.einsum("ij,ij->i", r, self.du[e])
-        v = np.einsum("ij,ij->i", r, self.dv[e])
-        quad = self.quad[e]
-        u, v = np.clip(u, 0, 1), np.clip(v, 0, 1)
+        """The radiance (n, bands) of elements e at points `hits` on them (bands 1 on a grey scene)."""
+        u = np.clip(np.einsum("ij,ij->i", hits, self.du[e]) - self.u0[e], 0.0, 1.0)
+        v = np.clip(np.einsum("ij,ij->i", hits, self.dv[e]) - self.v0[e], 0.0, 1.0)
         # a triangle's barycentrics (1 - u - v, u, v) kept inside it
-        over = ~quad & (u + v > 1)
-        s = np.where(over, u + v, 1.0)
-        u, v = u / s, v / s
-        w = np.where(quad[:, None],
-                     np.stack([(1 - u) * (1 - v), u * (1 - v), u * v, (1 - u) * v], axis=1),
-                     np.stack([1 - u - v, u, v, np.zeros_like(u)], axis=1))
-        return np.einsum("nk,nkc->nc", w, self.cv[e])
+        over = self.triangle[e] & (u + v > 1)
+        if over.any():
+            s = u[over] + v[over]
+            u[over] /= s
+            v[over] /= s
+        c = self.coef[e]
+        return c[:, 0] + u[:, None] * c[:, 1] + v[:, None] * c[:, 2] + (u * v)[:, None] * c[:, 3]
 
 
 def _seen_at(disc, seen, tri, hits, dirs):
     """The radiance (n,3) each ray sees at its hit point (0 for a miss or a black back)."""
-    g = disc.tri_geom[np.maximum(tri, 0)]
-    front = np.einsum("ij,ij->i", dirs, disc.geom_normal[g]) < 0
-    e = np.where(front, disc.geom_front[g], disc.geom_back[g])
+    t = np.maximum(tri, 0)
+    front = np.einsum("ij,ij->i", dirs, seen.tri_normal[t]) < 0
+    e = np.where(front, seen.tri_front[t], seen.tri_back[t])
     ok = np.flatnonzero((tri >= 0) & (e >= 0))
     out = np.zeros((len(tri), 3))
     if ok.size:
-        out[ok] = seen.at(e[ok], hits[ok])
+        eo, h = e[ok], hits[ok]
+        out[ok] = seen.at(eo, h)
         if seen.lamps is not None:
-            m, eo = seen.lamps, e[ok]
+            m = seen.lamps
             n = disc.e_normal[eo]
-            out[ok] += m.rho[eo] * lights.lamp_irradiance(m, hits[ok], n, m.eps[eo, None] * n) / np.pi
+            out[ok] += m.rho[eo] * lights.lamp_irradiance(m, h, n, m.eps[eo, None] * n) / np.pi
     return out
 
 
