@@ -21,6 +21,7 @@ import numpy as np
 
 from . import hemicube, lambert, near_field, sampling
 from .grid import PointGrid
+from .near_field import member
 
 SHADOW_TURN = 0.2     # turn of the shadow-sample lattice on a patch (radians x lattice side)
 EXACT_MEMBERS = 16   # patches of up to this many elements get exact factors summed over them
@@ -37,6 +38,26 @@ def band_sum(a):
     """Column sums of a (n, bands) array: numpy's sum(axis=0) over a few columns runs 5-15x slower
     than summing each column, and it ran once per shot over every element."""
     return np.array([a[:, c].sum() for c in range(a.shape[1])])
+
+
+def tally(e, w, size):
+    """(sorted unique e, the sum of w over each), summed in the order of e as np.unique's inverse
+    and np.bincount would (so the same values); by a dense count where e is not sparse in size."""
+    if len(e) * 8 >= size:
+        total = np.bincount(e, weights=w, minlength=size)
+        ids = np.flatnonzero(np.bincount(e, minlength=size))
+        return ids, total[ids]
+    ids, inv = np.unique(e, return_inverse=True)
+    return ids, np.bincount(inv, weights=w, minlength=len(ids))
+
+
+def dense_rank(values):
+    """np.unique(values, return_inverse=True) for small non-negative integers (patch indices):
+    by counting, O(n + max), not by sorting."""
+    if not len(values):
+        return values[:0].astype(np.int64), np.zeros(0, np.int64)
+    seen = np.bincount(values) > 0
+    return np.flatnonzero(seen), (np.cumsum(seen) - 1)[values]
 
 
 @dataclass
@@ -67,16 +88,19 @@ class Row:
             order = self.near.lead(self.ids)
             self.ids, self.F = self.ids[order], self.F[order]
         F = per_band(self.F.astype(np.float64))
-        FR = F * rho[self.ids]
-        passed = (F * tau[self.ids]).sum(axis=0) if tau is not None else 0.0
-        self.absorb = F.sum(axis=0) - FR.sum(axis=0) - passed
-        pid = e_patch[self.ids]
-        self.pids, inv = np.unique(pid, return_inverse=True)
+        # band-major (bands, n): numpy's (n, 1) x (n, 3) broadcasting is several times slower
+        FT = F.T if F.shape[1] > 1 else F[:, 0][None, :]
+        FRT = FT * np.take(rho.T, self.ids, axis=1)
+        passed = (FT * np.take(tau.T, self.ids, axis=1)).sum(axis=1) if tau is not None else 0.0
+        F_sum = FT.sum(axis=1)
+        self.absorb = F_sum - FRT.sum(axis=1) - passed
+        self.pids, inv = dense_rank(e_patch[self.ids])
         # per receiving patch and band (bands, patches): the reflected fraction a shot adds there
-        self.GT = np.stack([np.bincount(inv, weights=FR[:, c], minlength=len(self.pids))
-                            for c in range(FR.shape[1])])
+        k = len(self.pids)
+        at = (inv[None, :] + (np.arange(nb) * k)[:, None]).ravel()
+        self.GT = np.bincount(at, weights=FRT.ravel(), minlength=nb * k).reshape(nb, k)
         # exactly what is neither received (and kept) nor absorbed by black backs
-        esc = 1.0 - self.black - F.sum(axis=0) + passed
+        esc = 1.0 - self.black - F_sum + passed
         self.escaped = float(esc[0]) if np.size(esc) == 1 else esc
         if self.near is not None:
             self.near.patch_of = inv[:self.near.count]
@@ -98,6 +122,8 @@ class FormFactors:
         d = self.d
         self._samples = {}
         self._grid = None
+        self._tri_normal = None
+        self.any_panes = bool(np.any(model.tau > 0))   # some element passes light on (window panes)
         alive = model.free > 0
         self.alive = np.flatnonzero(alive)
         self.area = d.e_area * model.free                  # area that can receive
@@ -355,14 +381,19 @@ class FormFactors:
     def _classify_hits(self, j, dirs, tri):
         """Map ray hits to receiving elements: the front or the back element of the hit geometry."""
         d = self.d
-        g = d.tri_geom[np.maximum(tri, 0)]
-        front = np.einsum("ij,ij->i", dirs, d.geom_normal[g]) < 0
-        elem = np.where(front, d.geom_front[g], d.geom_back[g])
+        if self._tri_normal is None:   # per ray triangle, not per geometric element: one gather less
+            self._tri_normal = np.ascontiguousarray(d.geom_normal[d.tri_geom])
+            self._tri_sides = np.stack([d.geom_front[d.tri_geom], d.geom_back[d.tri_geom]], 1).ravel()
+            self._dead = self.area <= 0
+        t = np.maximum(tri, 0)
+        back = ~(np.einsum("ij,ij->i", dirs, np.take(self._tri_normal, t, axis=0)) < 0)
+        elem = np.take(self._tri_sides, 2 * t + back)
         hit = tri >= 0
         black = hit & (elem < 0)
         recv = hit & (elem >= 0)
         ignore = np.zeros_like(hit)
-        ignore[recv] = (d.e_patch[elem[recv]] == j) | (self.area[elem[recv]] <= 0)
+        er = elem[recv]
+        ignore[recv] = (d.e_patch[er] == j) | self._dead[er]
         return elem, recv & ~ignore, black, ignore
 
     def _cast_hemicubes(self, j, R, eyes, rng):
@@ -378,8 +409,7 @@ class FormFactors:
         elem, recv, black, ignore = self._classify_hits(j, dirs, tri)
         keep = 1.0 - w[ignore].sum()
         w = w / keep if keep > 0 else w
-        ids, inv = np.unique(elem[recv], return_inverse=True)
-        F = np.bincount(inv, weights=w[recv], minlength=len(ids))
+        ids, F = tally(elem[recv], w[recv], len(self.d.e_area))
         cast = (o, dirs, w, tri, dist, elem, ignore)
         return ids, F, float(w[recv].sum() + w[black].sum()), float(w[black].sum()), len(dirs), cast
 
@@ -416,7 +446,7 @@ class FormFactors:
         W = wr[k, None] * T
         black = black + (W[black2] * (1 - tau[t[black2]])).sum(axis=0)
         if near is not None:
-            recv2 &= ~np.isin(e2, near)
+            recv2 &= ~member(e2, near)
         e2, W = np.concatenate([e2[recv2], near if near is not None else []]).astype(np.int64), \
             np.concatenate([W[recv2]] + ([F_near] if F_near is not None else []))
         ids2, inv = np.unique(e2, return_inverse=True)
@@ -464,7 +494,8 @@ class FormFactors:
         Fij, Fij_through, r = self.exact_parts(j, near)
         rays += r
         F_near = self._scaled(j, near, Fij)
-        far_scale = self._far_scale(ids_hc, F_hc, near, F_near, hit_frac - black_frac)
+        far = ~member(ids_hc, near)
+        far_scale = self._far_scale(ids_hc, F_hc, near, F_near, hit_frac - black_frac, far)
         if len(eyes) == 1 and not (0.8 < far_scale < 1.25):
             # strong proximity (a floor under a low table): the centre's view is a poor estimate
             # of what the patch as a whole sees, so look again from four points of the patch
@@ -472,9 +503,9 @@ class FormFactors:
             if len(eyes4) > 1:
                 ids_hc, F_hc, hit_frac, black_frac, r, cast = self._cast_hemicubes(j, R, eyes4, rng)
                 rays += r
-                far_scale = self._far_scale(ids_hc, F_hc, near, F_near, hit_frac - black_frac)
+                far = ~member(ids_hc, near)
+                far_scale = self._far_scale(ids_hc, F_hc, near, F_near, hit_frac - black_frac, far)
         target = hit_frac - black_frac
-        far = ~np.isin(ids_hc, near)
         if 0.5 < far_scale < 2:
             near_scale = 1.0
         else:   # too poor an estimate to carry the correction alone: the whole row shares it
@@ -509,11 +540,12 @@ class FormFactors:
         return float(np.mean([min(NEAR_MAX, len(self._near(int(j)))) for j in js]))
 
     @staticmethod
-    def _far_scale(ids_hc, F_hc, near, F_near, target):
+    def _far_scale(ids_hc, F_hc, near, F_near, target, far=None):
         """The near receivers keep their exact factors; the far ones, seen from the hemi-cube, were
         biased by just what the near ones were (they share the hemisphere), so they absorb the
-        difference and the row still sums to the hit fraction. Returns that factor (inf if none)."""
-        far_sum = F_hc[~np.isin(ids_hc, near)].sum()
+        difference and the row still sums to the hit fraction. Returns that factor (inf if none).
+        far: ~member(ids_hc, near), where the caller has it."""
+        far_sum = F_hc[~member(ids_hc, near) if far is None else far].sum()
         rest = target - F_near.sum()
         return rest / far_sum if far_sum > 0 and rest > 0 else np.inf
 
@@ -532,8 +564,7 @@ class FormFactors:
         tri, dist = m.caster.intersect(o, dirs)
         elem, recv, black, ignore = self._classify_hits(j, dirs, tri)
         w = np.full(n, 1.0 / max(1, n - ignore.sum()))
-        ids, inv = np.unique(elem[recv], return_inverse=True)
-        F = np.bincount(inv, weights=w[recv], minlength=len(ids))
+        ids, F = tally(elem[recv], w[recv], len(self.d.e_area))
         row = Row(ids.astype(np.int32), F.astype(np.float32), float(w[black].sum()), n)
         return self._with_beyond(row, self._beyond(j, (o, dirs, w, tri, dist, elem, ignore)))
 

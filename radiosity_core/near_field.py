@@ -32,6 +32,15 @@ MAX_PAIRS = 1 << 15    # receiver x element pairs one patch resolves: bounds a r
                        # its nearest 227 receivers
 
 
+def member(a, b):
+    """np.isin(a, b) by binary search in sorted b: rows test a few hundred near receivers
+    against thousands of hits, where isin's sort of both was a good part of building a row."""
+    if not len(a) or not len(b):
+        return np.zeros(len(a), bool)
+    b = np.sort(b)
+    return b[np.minimum(np.searchsorted(b, a), len(b) - 1)] == a
+
+
 def nearest(points, origin, k):
     """Indices of the receivers (points) a patch of k elements resolves: all, or the nearest
     MAX_PAIRS // k to its origin."""
@@ -51,6 +60,7 @@ class NearField:
     far_ids: np.ndarray    # (m,) the row's other receivers
     far_w: np.ndarray      # (m,) their share of the row's other part
     patch_of: np.ndarray | None = None  # (n + m,) each one's patch among its row's (Row.prepare)
+    hint: tuple | None = None    # (where they sit in the row resolve() saw, its length), for lead()
 
     @property
     def count(self):
@@ -65,10 +75,13 @@ class NearField:
         """The order of row_ids (the row's receivers) that puts this one's near receivers first, in
         their order, then its far ones, then the rest (receivers behind window panes)."""
         mine = np.concatenate([self.ids, self.far_ids])
-        order = np.argsort(row_ids, kind="stable")
-        pos = order[np.searchsorted(row_ids, mine, sorter=order)]
-        if not np.array_equal(row_ids[pos], mine):
-            raise AssertionError("near-field receivers missing from their row")
+        (pos, length), self.hint = self.hint or (None, -1), None
+        if pos is None or len(row_ids) != length or not np.array_equal(row_ids[pos], mine):
+            # the row changed since (receivers behind panes added): find them again
+            order = np.argsort(row_ids, kind="stable")
+            pos = order[np.searchsorted(row_ids, mine, sorter=order)]
+            if not np.array_equal(row_ids[pos], mine):
+                raise AssertionError("near-field receivers missing from their row")
         rest = np.ones(len(row_ids), bool)
         rest[pos] = False
         return np.concatenate([pos, np.flatnonzero(rest)])
@@ -114,13 +127,14 @@ def resolve(ff, j, ids, F, near):
     src = ff.senders[j]
     if len(src) < 2:
         return None
-    passing = np.any(m.tau[ids] > 0, axis=1) if np.any(m.tau > 0) else np.zeros(len(ids), bool)
-    cand = np.flatnonzero(np.isin(ids, near) & ~passing)
+    passing = np.any(m.tau[ids] > 0, axis=1) if ff.any_panes else np.zeros(len(ids), bool)
+    cand = np.flatnonzero(member(ids, near) & ~passing)
     is_near = np.zeros(len(ids), bool)
     is_near[cand[nearest(m.rep[ids[cand]], ff.p_origin[j], len(src))]] = True
     is_far = ~is_near & ~passing & (F > 0)
     if not is_near.any() or not is_far.any():
         return None
+    at = np.concatenate([np.flatnonzero(is_near), np.flatnonzero(is_far)])
     rid, Fn = ids[is_near], F[is_near].astype(np.float64)
     far_ids, Ff = ids[is_far], F[is_far].astype(np.float64)
     share = element_shares(ff, src, m.rep[rid], d.e_normal[rid])
@@ -138,7 +152,7 @@ def resolve(ff, j, ids, F, near):
         N = (1 - min(t, 1.0)) * N + min(t, 1.0) * even
     N = N.astype(np.float32)
     return NearField(rid.astype(np.int32), Fn, src, N, N.astype(np.float64).sum(axis=0) - s,
-                     far_ids.astype(np.int32), Ff / far_sum)
+                     far_ids.astype(np.int32), Ff / far_sum, hint=(at, len(ids)))
 
 
 class SweepCorrection:
@@ -170,9 +184,11 @@ class SweepCorrection:
         and the patches phi (P, bands), their sums."""
         E, nb = unsent.shape
         out = np.zeros((E, nb))
+        uT, phiT = np.ascontiguousarray(unsent.T), np.ascontiguousarray(phi.T)   # contiguous gathers
         for c in range(nb):
-            spread = np.bincount(self.d_owner, weights=self.d_val * unsent[self.d_src, c], minlength=self.P)
-            out[:, c] = np.bincount(self.n_recv, weights=self.n_val * unsent[self.n_src, c], minlength=E) \
-                - np.bincount(self.u_recv, weights=self.u_val * phi[self.u_owner, c], minlength=E) \
-                - np.bincount(self.f_recv, weights=self.f_val * spread[self.f_owner], minlength=E)
+            u = uT[c]
+            spread = np.bincount(self.d_owner, weights=self.d_val * np.take(u, self.d_src), minlength=self.P)
+            out[:, c] = np.bincount(self.n_recv, weights=self.n_val * np.take(u, self.n_src), minlength=E) \
+                - np.bincount(self.u_recv, weights=self.u_val * np.take(phiT[c], self.u_owner), minlength=E) \
+                - np.bincount(self.f_recv, weights=self.f_val * np.take(spread, self.f_owner), minlength=E)
         return out

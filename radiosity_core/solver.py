@@ -39,6 +39,15 @@ def _flat(solver, name):
     return v
 
 
+def _flat_index(ids, nb):
+    """Flat indices of rows `ids` of an (n, nb) C-ordered array, band-major: (nb * len(ids),)."""
+    at = ids.astype(np.int64)
+    if nb == 1:
+        return at
+    at *= nb
+    return np.add.outer(np.arange(nb), at).ravel()
+
+
 class Solver:
     """Incremental solver: step(seconds) advances it, result() gives the current solution."""
 
@@ -182,8 +191,7 @@ class Solver:
         # band-major (bands, n) arrays and flat indices into the (elements, bands) state: numpy runs
         # an (n, 3) x (3,) broadcast or a 2-D fancy index about 10x slower than the same work on
         # long rows, and this runs once per shot
-        fl = (row.ids.astype(np.int64) * nb)[None, :] + np.arange(nb)[:, None]
-        fl = fl.ravel()
+        fl = _flat_index(row.ids, nb)
         F = row.F.astype(np.float64)
         inc = flux[:, None] * F[None, :] if F.ndim == 1 else np.ascontiguousarray((F * flux[None, :]).T)
         rho = np.take(_flat(self, "rho"), fl).reshape(nb, n)
@@ -214,8 +222,7 @@ class Solver:
             _flat(self, "direct")[fl] += refl
             _flat(self, "received_direct")[fl] += inc.ravel()
         gain = row.GT * flux[:, None]
-        pfl = ((row.pids.astype(np.int64) * nb)[None, :] + np.arange(nb)[:, None]).ravel()
-        _flat(self, "p_unsent")[pfl] += (gain if dp is None else gain + dp).ravel()
+        _flat(self, "p_unsent")[_flat_index(row.pids, nb)] += (gain if dp is None else gain + dp).ravel()
         if not direct:
             self.shot_indirect[j] += flux
         self.shots += 1
@@ -369,18 +376,19 @@ class Solver:
             self.shot_elements += self.unsent
         shooting = int((phi.sum(axis=1) > 0).sum())
         F = self._sweep_F
-        inc = np.stack([np.bincount(self._sweep_ids, weights=(F if F.ndim == 1 else F[:, c]) * phi[self._sweep_owner, c],
-                                    minlength=E) for c in range(nb)], 1)
+        phiT = np.ascontiguousarray(phi.T)    # gathers from a contiguous column: several times faster
+        inc = np.stack([np.bincount(self._sweep_ids, weights=(F if F.ndim == 1 else F[:, c])
+                                    * np.take(phiT[c], self._sweep_owner), minlength=E) for c in range(nb)], 1)
         if not self._sweep_near.empty:   # as in _shoot, for all rows at once
             delta = np.maximum(self._sweep_near.delta(self.unsent, phi), -(self.received + inc))
-            self.absorbed += (delta * (1 - self.rho)).sum(axis=0)
-            self.escaped -= delta.sum(axis=0)
+            self.absorbed += band_sum(delta * (1 - self.rho))
+            self.escaped -= band_sum(delta)
             inc = inc + delta
         self.received += inc
         new = inc * self.rho
         a0, x0 = self.absorbed.copy(), self.escaped.copy()
-        self.absorbed += (phi * self._sweep_loss).sum(axis=0)
-        self.escaped += (phi * self._sweep_esc).sum(axis=0)
+        self.absorbed += band_sum(phi * self._sweep_loss)
+        self.escaped += band_sum(phi * self._sweep_esc)
         self.total += new
         self.unsent = new
         P = len(self.p_unsent)
