@@ -199,14 +199,38 @@ def _ensure_oiio():
 def write_lightmap(lm, directory, object_name, half=True, filename=None, objects=None):
     """Write `<object>_radiosity.exr` (a safe name), or `filename`, into `directory`; returns the
     path. `objects` names the objects whose charts the image holds (metadata)."""
+    return _core("lightmap").run(iter_write_lightmap(lm, directory, object_name, half, filename, objects))
+
+
+def iter_write_lightmap(lm, directory, object_name, half=True, filename=None, objects=None, rgbm_range=None):
+    """write_lightmap as a generator: yields between bands of rows (a 4096 x 4096 image takes
+    seconds in one call) and returns the path, or with rgbm_range (path, path of the RGBM PNG
+    beside it). The files appear together once both are whole; closed half way, it leaves the
+    folder as it was."""
     _ensure_oiio()
     imageio = _core("imageio")
     os.makedirs(directory, exist_ok=True)
     path = os.path.join(directory, filename or imageio.lightmap_filename(object_name))
-    imageio.write_exr(path, lm.image, half=half, metadata={"radiosity:object": object_name,
-                                                          "radiosity:objects": ", ".join(objects or [object_name]),
-                                                          "radiosity:content": lm.quantity})
-    return path
+    png = os.path.splitext(path)[0] + ".png" if rgbm_range else None
+    stem = os.path.splitext(path)[0]
+    writing = {path: f"{stem}.writing.exr", png: f"{stem}.writing.png"} if png else {path: f"{stem}.writing.exr"}
+    done = False
+    try:
+        yield from imageio.iter_write_exr(writing[path], lm.image, half=half,
+                                          metadata={"radiosity:object": object_name,
+                                                    "radiosity:objects": ", ".join(objects or [object_name]),
+                                                    "radiosity:content": lm.quantity})
+        if png:
+            yield from imageio.iter_write_rgbm_png(writing[png], lm.image, float(rgbm_range))
+        for final, tmp in writing.items():
+            os.replace(tmp, final)
+        done = True
+    finally:
+        if not done:
+            for tmp in writing.values():
+                if os.path.exists(tmp):
+                    os.remove(tmp)
+    return (path, png) if rgbm_range else path
 
 
 # -- UV maps --------------------------------------------------------------------------------------
@@ -739,15 +763,15 @@ def iter_bake_objects(result, targets, directory, *, texel_density=defaults.TEXE
     # -- write: the image, then each object's UV maps, image and preview
     for n, (name, ks, whole, verts, tri_faces, tri_sides, lm, t_eval) in enumerate(baked):
         filename = name + ".exr"
-        yield progress(f"writing {filename}", U + E + S + (1 - U - E - S) * n / len(baked))
+        at = U + E + S + (1 - U - E - S) * n / len(baked)
+        yield progress(f"writing {filename}", at)
         t2 = time.perf_counter()
         obs = [todo[k][1] for k in ks]
-        path = write_lightmap(lm, directory, obs[0].name, half=half, filename=filename,
-                              objects=[ob.name for ob in obs])
-        png = None
-        if rgbm_range:                       # (write_lightmap made OpenImageIO importable)
-            png = os.path.splitext(path)[0] + ".png"
-            imageio.write_rgbm_png(png, lm.image, float(rgbm_range))
+        written = yield from _forward(
+            iter_write_lightmap(lm, directory, obs[0].name, half=half, filename=filename,
+                                objects=[ob.name for ob in obs], rgbm_range=rgbm_range),
+            lambda _: progress(f"writing {filename}", at))
+        path, png = written if rgbm_range else (written, None)
         for k, ob in zip(ks, obs):
             set_uv_maps(ob.data, layouts[k])
             ob.data[ATLAS_PROP] = atlas

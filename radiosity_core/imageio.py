@@ -5,6 +5,7 @@ Arrays are (H,W,C) with row 0 at v = 0 (the bottom, as Blender's pixels and UVs 
 written top row first, so the rows are flipped on the way out and back in."""
 import hashlib
 import math
+import os
 import re
 import unicodedata
 import warnings
@@ -16,6 +17,9 @@ from .errors import RadiosityError
 HALF_MAX = 65504.0
 HALF_EPS = math.ldexp(1.0, -11)   # largest relative rounding error of a half float
 LINEAR = "lin_rec709"        # OpenImageIO's name for linear Rec.709 primaries (scene-linear sRGB)
+# files are checked, encoded and written in bands of rows of at most this many texels, a step each
+# (iter_write_exr, iter_write_rgbm_png): a 4096 x 4096 image in one call takes seconds
+BAND_TEXELS = 1 << 16
 
 
 class RangeWarning(UserWarning):
@@ -47,31 +51,96 @@ def write_exr(path, pixels, half=True, metadata=None):
     """Write linear pixels (H,W,C) to an OpenEXR file. half=True stores 16-bit floats unless some
     value lies beyond half's range (65504): then the file is written as 32-bit float and a
     RangeWarning says so. Non-finite values are written as 0. Returns the pixel type written."""
+    return _run(iter_write_exr(path, pixels, half, metadata))
+
+
+def iter_write_exr(path, pixels, half=True, metadata=None, rows=None):
+    """write_exr as a generator: the pixels checked, then written, a band of rows at a time
+    (yields (r0, r1) after each band, of at most BAND_TEXELS texels or `rows` rows), returns the
+    pixel type. The file appears at `path` only once whole: it is written beside it under another
+    name, and a generator closed (or failing) half way removes that."""
     oiio = _oiio()
-    a = _clean(pixels)
-    kind = "half" if half else "float"
-    if half and np.abs(a).max(initial=0.0) > HALF_MAX:
-        warnings.warn(f"{path}: values up to {float(np.abs(a).max()):.6g} exceed half float's range "
-                      f"({HALF_MAX:g}); written as 32-bit float", RangeWarning, stacklevel=2)
-        kind = "float"
+    a = _array(pixels)
     H, W, C = a.shape
+    bad, top = 0, 0.0
+    for r0, r1 in _bands(H, W, rows):
+        band = np.asarray(a[r0:r1], np.float32)     # as written: a float64 beyond float32 is not finite
+        finite = np.isfinite(band)
+        bad += int(band.size - np.count_nonzero(finite))
+        top = max(top, float(np.abs(np.where(finite, band, 0.0)).max(initial=0.0)))
+        yield r0, r1
+    if bad:
+        warnings.warn(f"{bad} non-finite values replaced by 0", RuntimeWarning, stacklevel=3)
+    kind = "half" if half else "float"
+    if half and top > HALF_MAX:
+        warnings.warn(f"{path}: values up to {top:.6g} exceed half float's range "
+                      f"({HALF_MAX:g}); written as 32-bit float", RangeWarning, stacklevel=3)
+        kind = "float"
     spec = oiio.ImageSpec(W, H, C, kind)
     spec.channelnames = ("R", "G", "B", "A")[:C] if C in (3, 4) else ("Y",)
     spec.attribute("oiio:ColorSpace", LINEAR)
     spec.attribute("compression", "zip")
     for k, v in (metadata or {}).items():
         spec.attribute(str(k), v if isinstance(v, (int, float)) else str(v))
-    out = oiio.ImageOutput.create(str(path))
+    yield from _write_bands(oiio, str(path), spec, a, rows,
+                            lambda band: _finite32(band))
+    return kind
+
+
+def _write_bands(oiio, path, spec, a, rows, encode):
+    """Write `a` (H,W,C), row 0 at the bottom, to `path` top row first, a band at a time through
+    encode(rows) -> pixels; under a temporary name until the last band is written."""
+    H, W = a.shape[:2]
+    stem, ext = os.path.splitext(path)
+    part = f"{stem}.partial{ext}"
+    out = oiio.ImageOutput.create(path)
     if out is None:
         raise RadiosityError(f"cannot create {path}: {oiio.geterror()}")
+    whole = False
     try:
-        if not out.open(str(path), spec):
+        if not out.open(part, spec):
             raise RadiosityError(f"cannot open {path}: {out.geterror()}")
-        if not out.write_image(np.ascontiguousarray(a[::-1])):
-            raise RadiosityError(f"cannot write {path}: {out.geterror()}")
+        for y0, y1 in _bands(H, W, rows):
+            # file rows y0..y1 are the array's rows H - y1 .. H - y0, flipped
+            band = np.ascontiguousarray(encode(a[H - y1:H - y0])[::-1])
+            if not out.write_scanlines(y0, y1, 0, band):
+                raise RadiosityError(f"cannot write {path}: {out.geterror()}")
+            yield y0, y1
+        whole = True
     finally:
         out.close()
-    return kind
+        if whole:
+            os.replace(part, path)
+        elif os.path.exists(part):
+            os.remove(part)
+
+
+def _finite32(band):
+    band = np.asarray(band, np.float32)
+    return np.where(np.isfinite(band), band, np.float32(0.0))
+
+
+def _array(pixels):
+    a = np.asarray(pixels)
+    if a.ndim == 2:
+        a = a[..., None]
+    if a.ndim != 3 or a.shape[2] not in (1, 3, 4):
+        raise RadiosityError(f"image must be (H,W), (H,W,3) or (H,W,4), got {a.shape}")
+    return a
+
+
+def _bands(H, W, rows=None):
+    n = int(rows) if rows else max(1, BAND_TEXELS // max(int(W), 1))
+    for r0 in range(0, H, n):
+        yield r0, min(r0 + n, H)
+
+
+def _run(steps):
+    while True:
+        try:
+            next(steps)
+        except StopIteration as stop:
+            return stop.value
 
 
 def read_image(path):
@@ -115,20 +184,20 @@ def rgbm_decode(rgbm, max_range=8.0):
 
 def write_rgbm_png(path, rgb, max_range=8.0):
     """An 8-bit RGBM PNG for engines without float textures (decode: (rgb * a)^2 * max_range)."""
+    _run(iter_write_rgbm_png(path, rgb, max_range))
+
+
+def iter_write_rgbm_png(path, rgb, max_range=8.0, rows=None):
+    """write_rgbm_png as a generator: encoded and written a band of rows at a time (yields (r0, r1)
+    after each); the file appears at `path` only once whole."""
     oiio = _oiio()
-    a = rgbm_encode(rgb, max_range)
+    a = _array(rgb)
     H, W, _ = a.shape
     spec = oiio.ImageSpec(W, H, 4, "uint8")
     spec.attribute("oiio:ColorSpace", "RGBM")
     spec.attribute("radiosity:rgbm_range", float(max_range))
     spec.attribute("oiio:UnassociatedAlpha", 1)
-    out = oiio.ImageOutput.create(str(path))
-    if out is None or not out.open(str(path), spec):
-        raise RadiosityError(f"cannot write {path}: {oiio.geterror()}")
-    try:
-        out.write_image(np.ascontiguousarray(a[::-1]))
-    finally:
-        out.close()
+    yield from _write_bands(oiio, str(path), spec, a, rows, lambda band: rgbm_encode(band, max_range))
 
 
 # -- file names -----------------------------------------------------------------------------------

@@ -24,6 +24,10 @@ from .stages import run
 
 _NEIGHBOURS = [(-1, 0), (1, 0), (0, -1), (0, 1), (-1, -1), (1, -1), (-1, 1), (1, 1)]
 STEP_SECONDS = 0.08   # the work between two yields of iter_bake (a UI redraws in between)
+# The steps over the whole image (supersampling flags, the ring, dilation, pull-push, the final
+# clamp) run in bands of rows of at most this many texels, yielding between two bands: a 4096 x
+# 4096 image is 16 M texels, and one pass over all of it takes seconds (benchmarks/lightmap_steps.py)
+BAND_TEXELS = 1 << 16
 
 
 @dataclass
@@ -294,16 +298,8 @@ def iter_bake(result, uw, vertices, faces=None, side=+1, quantity="radiance", sa
     k = max(int(samples), 1)
     if k > 1:
         if adaptive:
-            cov2, vis2 = covered.reshape(H, W), vis.reshape(H, W)
-            lum = _luminance(img).reshape(H, W)
-            flag = np.zeros((H, W), bool)
-            for dx, dy in _NEIGHBOURS:
-                c = _shift(cov2, dx, dy, False)
-                flag |= cov2 & ~c                                  # chart border: footprint clipped
-                nv = _shift(vis2, dx, dy, 0.0)
-                flag |= cov2 & c & (nv != vis2)
-                nl = _shift(lum, dx, dy, 0.0)
-                flag |= cov2 & c & (np.abs(nl - lum) > contrast * np.maximum(np.maximum(nl, lum), 1e-12))
+            flag = yield from _forward(_iter_flags(covered.reshape(H, W), vis.reshape(H, W),
+                                                   img.reshape(H, W, 3), contrast), 0.5)
             redo = np.flatnonzero(flag.reshape(-1)[texel])
             yield 0.5
         else:
@@ -349,21 +345,16 @@ def iter_bake(result, uw, vertices, faces=None, side=+1, quantity="radiance", sa
     t_eval = time.perf_counter() - t0 - t_raster
 
     # ring: texels next to a chart, evaluated at the nearest point of the triangles next to them
-    cov2 = covered.reshape(H, W)
-    ring = np.zeros((H, W), bool)
-    cand = []
-    jj, ii = np.mgrid[0:H, 0:W]
-    for dx, dy in _NEIGHBOURS:
-        nb_owner = _shift(owner.reshape(H, W), dx, dy, -1)
-        sel = ~cov2 & (nb_owner >= 0)
-        ring |= sel
-        cand.append(np.stack([(jj * W + ii)[sel], nb_owner[sel]], axis=1))
+    cand = yield from _forward(_iter_ring(covered.reshape(H, W), owner.reshape(H, W)), 0.8)
     ring_done = np.zeros(H * W, bool)
     yield 0.8
     if cand:
-        cand = np.unique(np.concatenate(cand), axis=0)
-        if len(cand):
-            rt, rtri = cand[:, 0], cand[:, 1]
+        # the (texel, triangle) pairs once each, in the order of (texel, triangle)
+        n_tri = max(len(uw.triangles), 1)
+        cand = np.concatenate(cand)
+        key = np.unique(cand[:, 0] * n_tri + cand[:, 1])
+        if len(key):
+            rt, rtri = key // n_tri, key % n_tri
             pc = np.stack([rt % W + 0.5, rt // W + 0.5], axis=1)
             rb, dist = _closest_on_triangles(pc, P[rtri, 0], P[rtri, 1], P[rtri, 2])
             order = np.lexsort((dist, rt))
@@ -383,8 +374,7 @@ def iter_bake(result, uw, vertices, faces=None, side=+1, quantity="radiance", sa
     chart = chart.reshape(H, W)
     if dilate:
         fixed = filled | buried.reshape(H, W)     # buried texels stay dark (they are under something)
-        for _ in _iter_dilate(img, fixed, chart, passes=max(uw.padding, 1) + 1):
-            yield 0.91
+        yield from _forward(_iter_dilate(img, fixed, chart, passes=max(uw.padding, 1) + 1), 0.91)
         yield 0.93
     seams = find_seams(uw, vertices, tri_side, seam_angle, skip=tri_face < 0)
     yield 0.95
@@ -399,16 +389,16 @@ def iter_bake(result, uw, vertices, faces=None, side=+1, quantity="radiance", sa
         inner = _footprint_mask(seams, W, H) if seams is not None else np.zeros((H, W), bool)
         keep |= inner & (chart >= 0)
         fixed = keep.copy()
-        img[~fixed] = 0.0
-        for _ in _iter_dilate(img, fixed, chart, passes=max(uw.padding, 1) + 1):
-            yield 0.97
+        for r0, r1 in _bands(H, W):
+            img[r0:r1][~fixed[r0:r1]] = 0.0
+            yield 0.96
+        yield from _forward(_iter_dilate(img, fixed, chart, passes=max(uw.padding, 1) + 1), 0.97)
         yield 0.98
-        _pull_push(img, fixed)
+        yield from _forward(_iter_pull_push(img, fixed), 0.98)
         filled_all = np.ones((H, W), bool)
     else:
         filled_all = filled | buried.reshape(H, W)
-    np.maximum(img, 0.0, out=img)
-    img = np.nan_to_num(img, nan=0.0, posinf=0.0, neginf=0.0).astype(np.float32)
+    img = yield from _forward(_iter_finite(img), 0.99)
     el = time.perf_counter() - t0
     stats = {"texels": int(covered.sum()), "ring_texels": int(ring_done.sum()), "supersampled": supersampled,
              "buried_texels": int(buried.sum()), "points": ev.points, "seconds": el,
@@ -427,59 +417,185 @@ def _dilate_charts(img, filled, chart, passes):
     run(_iter_dilate(img, filled, chart, passes))
 
 
-def _iter_dilate(img, filled, chart, passes):
-    """_dilate_charts as a generator: yields after each ring."""
+def _iter_dilate(img, filled, chart, passes, rows=None):
+    """_dilate_charts as a generator: each ring in bands of rows (yielding (r0, r1) after each),
+    every band read from the ring before and the ring's new texels set at its end, as one pass
+    over the whole image would. Only the texels of the ring (unfilled, next to a filled one) are
+    visited: a page of 16 M texels has a few hundred thousand of them."""
     H, W = filled.shape
     for _ in range(passes):
-        todo = ~filled
-        if not todo.any():
+        if filled.all():
             break
-        yield None
-        pick = np.full((H, W), -1, np.int64)
-        for dx, dy in _NEIGHBOURS:
-            f = _shift(filled, dx, dy, False)
-            c = _shift(chart, dx, dy, -1)
-            pick = np.where(todo & (pick < 0) & f & (c >= 0), c, pick)
-        num = np.zeros_like(img)
-        cnt = np.zeros((H, W))
-        for dx, dy in _NEIGHBOURS:
-            f = _shift(filled, dx, dy, False)
-            c = _shift(chart, dx, dy, -1)
-            m = todo & f & (c == pick) & (pick >= 0)
-            num += np.where(m[..., None], _shift(img, dx, dy, 0.0), 0.0)
-            cnt += m
-        new = cnt > 0
-        img[new] = num[new] / cnt[new, None]
-        chart[new & (chart < 0)] = pick[new & (chart < 0)]
-        filled |= new
+        updates = []
+        for r0, r1 in _bands(H, W, rows):
+            a, b, inner = _halo(r0, r1, H)
+            fb = filled[a:b]
+            near = np.zeros((r1 - r0, W), bool)
+            for dx, dy in _NEIGHBOURS:
+                near |= _shift(fb, dx, dy, False)[inner]
+            jj, ii = np.nonzero(near & ~filled[r0:r1])
+            if len(jj):
+                jj = jj + r0
+                pick = np.full(len(jj), -1, np.int64)
+                seen = []
+                for dx, dy in _NEIGHBOURS:      # out[j, i] reads a[j + dy, i + dx], as _shift
+                    y, x = jj + dy, ii + dx
+                    inside = (y >= 0) & (y < H) & (x >= 0) & (x < W)
+                    y, x = np.where(inside, y, 0), np.where(inside, x, 0)
+                    f = inside & filled[y, x]
+                    c = np.where(inside, chart[y, x], -1)
+                    pick = np.where((pick < 0) & f & (c >= 0), c, pick)
+                    seen.append((y, x, f, c))
+                num = np.zeros((len(jj), 3))
+                cnt = np.zeros(len(jj))
+                for y, x, f, c in seen:
+                    m = f & (c == pick) & (pick >= 0)
+                    num[m] += img[y[m], x[m]]
+                    cnt += m
+                new = cnt > 0
+                updates.append((jj[new], ii[new], num[new] / cnt[new][:, None], pick[new]))
+            yield r0, r1
+        for jj, ii, values, pick in updates:
+            img[jj, ii] = values
+            chart[jj, ii] = np.where(chart[jj, ii] < 0, pick, chart[jj, ii])
+            filled[jj, ii] = True
 
 
 def _pull_push(img, filled):
     """Fill every unfilled texel smoothly from the filled ones (a mip pyramid down and up)."""
+    run(_iter_pull_push(img, filled))
+
+
+def _iter_pull_push(img, filled, rows=None):
+    """_pull_push as a generator: each level of the pyramid made, and each filled in, in bands of
+    rows (yielding (r0, r1, width) of the level after each)."""
     H, W = filled.shape
     if filled.all() or not filled.any():
         return
-    levels = [(img * filled[..., None], filled.astype(np.float64))]
+    rows = rows and rows + rows % 2        # even: a band's rows pair up into the level below
+
+    def half(h, w, take):
+        """The next level (h2, w2): sums of 2 x 2 texels of the level whose rows take(a, b) gives."""
+        h2, w2 = (h + 1) // 2, (w + 1) // 2
+        vs, ws = np.zeros((h2, w2, 3)), np.zeros((h2, w2))
+        for r0, r1 in _bands(h, w, rows, even=True):
+            v, wt = take(r0, r1)
+            n = r1 - r0
+            vp, wp = np.zeros(((n + 1) // 2 * 2, w2 * 2, 3)), np.zeros(((n + 1) // 2 * 2, w2 * 2))
+            vp[:n, :w], wp[:n, :w] = v, wt
+            vs[r0 // 2:(r1 + 1) // 2] = vp.reshape(-1, 2, w2, 2, 3).sum(axis=(1, 3))
+            ws[r0 // 2:(r1 + 1) // 2] = wp.reshape(-1, 2, w2, 2).sum(axis=(1, 3))
+            yield r0, r1, w
+        return vs, ws
+
+    def base(r0, r1):
+        f = filled[r0:r1]
+        return img[r0:r1] * f[..., None], f.astype(np.float64)
+
+    levels = [(yield from half(H, W, base))]
     while max(levels[-1][1].shape) > 1:
         v, w = levels[-1]
-        h, wd = v.shape[:2]
-        h2, w2 = (h + 1) // 2, (wd + 1) // 2
-        vp = np.zeros((h2 * 2, w2 * 2, 3))
-        wp = np.zeros((h2 * 2, w2 * 2))
-        vp[:h, :wd], wp[:h, :wd] = v, w
-        vs = vp.reshape(h2, 2, w2, 2, 3).sum(axis=(1, 3))
-        ws = wp.reshape(h2, 2, w2, 2).sum(axis=(1, 3))
-        levels.append((vs, ws))
+        levels.append((yield from half(*w.shape, lambda r0, r1, v=v, w=w: (v[r0:r1], w[r0:r1]))))
     # push: each level's empty texels take the coarser level's average
     colour = None
     for v, w in reversed(levels):
-        with np.errstate(invalid="ignore", divide="ignore"):
-            c = np.where(w[..., None] > 0, v / np.maximum(w, 1e-300)[..., None], 0.0)
-        if colour is not None:
-            up = np.repeat(np.repeat(colour, 2, axis=0), 2, axis=1)[:c.shape[0], :c.shape[1]]
-            c = np.where(w[..., None] > 0, c, up)
+        c = np.zeros(v.shape)
+        for r0, r1 in _bands(*w.shape, rows, even=True):
+            wb = w[r0:r1]
+            with np.errstate(invalid="ignore", divide="ignore"):
+                cb = np.where(wb[..., None] > 0, v[r0:r1] / np.maximum(wb, 1e-300)[..., None], 0.0)
+            if colour is not None:
+                up = np.repeat(np.repeat(colour[r0 // 2:(r1 + 1) // 2], 2, axis=0), 2, axis=1)[:r1 - r0, :cb.shape[1]]
+                cb = np.where(wb[..., None] > 0, cb, up)
+            c[r0:r1] = cb
+            yield r0, r1, cb.shape[1]
         colour = c
-    img[~filled] = colour[~filled]
+    # the image's own level: its filled texels stay, the others take the first level's average
+    for r0, r1 in _bands(H, W, rows, even=True):
+        up = np.repeat(np.repeat(colour[r0 // 2:(r1 + 1) // 2], 2, axis=0), 2, axis=1)[:r1 - r0, :W]
+        empty = ~filled[r0:r1]
+        img[r0:r1][empty] = up[empty]
+        yield r0, r1, W
+
+
+def _iter_flags(cov2, vis2, img, contrast, rows=None):
+    """Generator (yields (r0, r1) after each band of rows), returns the (H,W) mask of covered
+    texels to supersample: at a chart's border (the footprint is clipped) and where the visibility
+    or the value changes from a covered neighbour."""
+    H, W = cov2.shape
+    flag = np.zeros((H, W), bool)
+    for r0, r1 in _bands(H, W, rows):
+        a, b, inner = _halo(r0, r1, H)
+        cb, vb, lum = cov2[a:b], vis2[a:b], _luminance(img[a:b])
+        f = np.zeros(cb.shape, bool)
+        for dx, dy in _NEIGHBOURS:
+            c = _shift(cb, dx, dy, False)
+            f |= cb & ~c                                  # chart border: footprint clipped
+            nv = _shift(vb, dx, dy, 0.0)
+            f |= cb & c & (nv != vb)
+            nl = _shift(lum, dx, dy, 0.0)
+            f |= cb & c & (np.abs(nl - lum) > contrast * np.maximum(np.maximum(nl, lum), 1e-12))
+        flag[r0:r1] = f[inner]
+        yield r0, r1
+    return flag
+
+
+def _iter_ring(cov2, owner2, rows=None):
+    """Generator (yields (r0, r1) after each band), returns the (texel, triangle) candidates of the
+    ring: an uncovered texel and the triangle of each covered 8-neighbour, as (n,2) arrays."""
+    H, W = cov2.shape
+    cand = []
+    for r0, r1 in _bands(H, W, rows):
+        a, b, inner = _halo(r0, r1, H)
+        free = ~cov2[r0:r1]
+        index = np.arange(r0 * W, r1 * W, dtype=np.int64).reshape(r1 - r0, W)
+        for dx, dy in _NEIGHBOURS:
+            nb_owner = _shift(owner2[a:b], dx, dy, -1)[inner]
+            sel = free & (nb_owner >= 0)
+            if sel.any():
+                cand.append(np.stack([index[sel], nb_owner[sel]], axis=1))
+        yield r0, r1
+    return cand
+
+
+def _iter_finite(img, rows=None):
+    """Generator (yields (r0, r1) after each band), returns img as float32, negative and
+    non-finite values set to 0."""
+    H, W = img.shape[:2]
+    out = np.empty(img.shape, np.float32)
+    for r0, r1 in _bands(H, W, rows):
+        out[r0:r1] = np.nan_to_num(np.maximum(img[r0:r1], 0.0), nan=0.0, posinf=0.0, neginf=0.0)
+        yield r0, r1
+    return out
+
+
+def _bands(H, W, rows=None, even=False):
+    """(r0, r1) row bands covering H rows of W texels, each at most BAND_TEXELS texels (or `rows`
+    rows); with even, every band but the last has an even number of rows."""
+    n = int(rows) if rows else max(1, BAND_TEXELS // max(int(W), 1))
+    if even and n > 1:
+        n -= n % 2
+    elif even:
+        n = 2
+    for r0 in range(0, H, n):
+        yield r0, min(r0 + n, H)
+
+
+def _halo(r0, r1, H):
+    """The rows a band reads (one more on each side, within the image) and, within them, the
+    band's own: (a, b, slice)."""
+    a, b = max(r0 - 1, 0), min(r1 + 1, H)
+    return a, b, slice(r0 - a, r1 - a)
+
+
+def _forward(steps, value):
+    """Generator: yield `value` for each step of a sub-generator; return its value."""
+    while True:
+        try:
+            next(steps)
+        except StopIteration as stop:
+            return stop.value
+        yield value
 
 
 # -- seams ----------------------------------------------------------------------------------------
