@@ -12,8 +12,17 @@ the next bake) removes the copies and gives the originals their visibility back 
 
 Copies are tagged (COPY_TAG on the object and its mesh); only tagged data is ever removed, and a
 copy's name never replaces a user's object (Blender numbers a taken name).
+
+A copy does not follow later edits of its original. The tag holds a signature of what the
+original's geometry is made from (its data, modifiers, transform and, for an instancer, what it
+instances: signature()); stale() names the originals whose signature has changed since, and the
+panel says so. It reads the inputs, not the evaluated geometry, because the bake hides the
+original from the viewport and Blender no longer evaluates it.
 """
+import hashlib
+
 import bpy
+import numpy as np
 from mathutils import Matrix
 
 from .visibility import HIDDEN_BY_BAKE
@@ -52,8 +61,9 @@ def create(scene, extraction):
         ob = bpy.data.objects.new(c.copy_name, mesh)
         collection.objects.link(ob)
         ob.matrix_world = Matrix(c.matrix.tolist())
-        ob[COPY_TAG] = {"source": c.source, "instancer": c.instancer}
         original = bpy.data.objects.get(c.instancer or c.source)
+        ob[COPY_TAG] = {"source": c.source, "instancer": c.instancer,
+                        "signature": signature(original) if original is not None else ""}
         _copy_settings(bpy.data.objects.get(c.source), ob)
         if original is not None:
             _hide(original)
@@ -80,6 +90,119 @@ def create(scene, extraction):
                             f"own (text, curves, instances, modifiers that change the topology): {shown}; "
                             "Clear removes them and shows the originals again")
     return made
+
+
+def stale(scene):
+    """The originals (their names, in order) whose baked copies no longer match them: edited (or
+    deleted) since the bake. A copy made before signatures were stored is not judged."""
+    out, now = [], {}     # an instancer's signature once, however many copies it has
+    for ob in copies(scene):
+        tag = ob.get(COPY_TAG)
+        if not isinstance(ob.data, bpy.types.Mesh) or not tag.get("signature"):
+            continue
+        name = tag.get("instancer") or tag.get("source")
+        if name not in now:
+            original = bpy.data.objects.get(name)
+            now[name] = signature(original) if original is not None else None
+        if name not in out and now[name] != tag["signature"]:
+            out.append(name)
+    return out
+
+
+# what an object's geometry is made from: its data, modifiers, transform, and what it instances.
+# Properties of every ID (users, tags...) and of a modifier's panel say nothing about the geometry.
+_ID_PROPS = None
+_UI_PROPS = {"rna_type", "name", "is_active", "show_expanded", "show_in_editmode", "show_on_cage",
+             "is_override_data", "execution_time", "persistent_uid", "use_pin_to_last", "show_viewport"}
+
+
+def signature(ob):
+    """A hex digest of what `ob`'s evaluated geometry is made from (see the module's docstring)."""
+    h = hashlib.sha1()
+    _add_object(ob, h, depth=0)
+    return h.hexdigest()
+
+
+def _add_object(ob, h, depth):
+    h.update(repr((ob.name, ob.type, _matrix(ob.matrix_basis), ob.parent.name if ob.parent else "",
+                   _matrix(ob.matrix_parent_inverse))).encode())
+    if ob.parent is not None and depth < 4:
+        _add_object(ob.parent, h, depth + 1)
+    for m in getattr(ob, "modifiers", ()):
+        h.update(repr((m.type, _rna(m, _UI_PROPS), _inputs(m))).encode())
+    if ob.data is not None:
+        _add_data(ob.data, h)
+    collection = ob.instance_collection if ob.instance_type == "COLLECTION" else None
+    if collection is not None and depth < 4:
+        h.update(repr((collection.name, tuple(collection.instance_offset))).encode())
+        for child in sorted(collection.all_objects, key=lambda o: o.name):
+            _add_object(child, h, depth + 1)
+
+
+def _add_data(data, h):
+    global _ID_PROPS
+    if _ID_PROPS is None:
+        _ID_PROPS = set(bpy.types.ID.bl_rna.properties.keys())
+    h.update(repr((type(data).__name__, data.name)).encode())
+    if isinstance(data, bpy.types.Mesh):
+        for items, prop, width, dtype in ((data.vertices, "co", 3, np.float32),
+                                          (data.polygons, "loop_total", 1, np.int32),
+                                          (data.loops, "vertex_index", 1, np.int32)):
+            a = np.empty(len(items) * width, dtype)
+            items.foreach_get(prop, a)
+            h.update(a.tobytes())
+        return
+    h.update(repr(_rna(data, _ID_PROPS)).encode())
+    if isinstance(data, bpy.types.TextCurve):
+        h.update(repr((data.body, data.font.name if data.font else "")).encode())
+    for spline in getattr(data, "splines", ()):
+        h.update(repr(_rna(spline, {"rna_type", "select", "hide"})).encode())
+        for points in (spline.points, spline.bezier_points):
+            for p in points:
+                h.update(repr(_rna(p, {"rna_type", "select", "select_control_point", "select_left_handle",
+                                       "select_right_handle", "hide"})).encode())
+    for element in getattr(data, "elements", ()):   # metaballs
+        h.update(repr(_rna(element, {"rna_type", "select", "hide"})).encode())
+
+
+def _inputs(modifier):
+    """A geometry-nodes modifier's input values (ID properties; other modifiers have none)."""
+    try:
+        keys = modifier.keys()
+    except TypeError:
+        return {}
+    return {k: _plain(modifier[k]) for k in keys}
+
+
+def _rna(struct, skip):
+    """(identifier, value) of a struct's plain properties, pointers by the name they point to."""
+    out = []
+    for prop in struct.bl_rna.properties:
+        if prop.identifier in skip or prop.type == "COLLECTION":
+            continue
+        try:
+            value = getattr(struct, prop.identifier)
+        except (AttributeError, RuntimeError):
+            continue
+        if prop.type == "POINTER":
+            value = getattr(value, "name", None) if isinstance(value, bpy.types.ID) else None
+        out.append((prop.identifier, _plain(value)))
+    return out
+
+
+def _plain(value):
+    if isinstance(value, (bool, int, float, str)) or value is None:
+        return value
+    if isinstance(value, (set, frozenset)):        # enum flags: in a stable order
+        return tuple(sorted(value))
+    try:
+        return tuple(_plain(v) for v in value)
+    except TypeError:
+        return repr(type(value))
+
+
+def _matrix(m):
+    return tuple(tuple(round(x, 6) for x in row) for row in m)
 
 
 def remove(scene):

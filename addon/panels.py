@@ -1,7 +1,7 @@
 """The Radiosity panel (Properties editor, Render tab) and the per-object settings (Object tab)."""
 import bpy
 
-from . import lightmap_bake, rc, scene_estimate
+from . import baked_copies, lightmap_bake, rc, report, scene_estimate
 
 
 class _PropertiesPanel:
@@ -47,9 +47,18 @@ class RENDER_PT_radiosity(_PropertiesPanel, bpy.types.Panel):
             else:
                 row.operator("radiosity.preview_enable", icon="HIDE_OFF")
             row.prop(props, "preview_source", text="")   # switching it while previewing swaps the preview
+            line = stale_line(context.scene)
+            if line:
+                layout.label(text=line, icon="ERROR")
         if props.is_baking:
             layout.label(text="Esc cancels and keeps the result so far")
             layout.label(text="Viewport: Solid, Color 'Attribute' shows it live where Radiosity is active", icon="INFO")
+
+
+def stale_line(scene):
+    """The line the panel shows when baked copies no longer match their originals, else ''."""
+    originals = baked_copies.stale(scene)
+    return report.stale_copies_line(originals) if originals else ""
 
 
 class RENDER_PT_radiosity_advanced(_PropertiesPanel, bpy.types.Panel):

@@ -46,6 +46,12 @@ def plural(n, word):
     return f"{n:,} {word}{'' if n == 1 else 's'}"
 
 
+def stale_copies_line(originals):
+    """The panel's line when baked copies no longer match what they stand for (baked_copies.stale)."""
+    return (f"Baked copies out of date: {names(originals)} changed since the bake "
+            "(the copies show the old shape: bake again)")
+
+
 # -- where a solver face comes from -----------------------------------------------------------------
 class FaceNames:
     """Solver face -> the object and material it belongs to, from an Extraction's chunks."""

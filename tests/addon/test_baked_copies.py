@@ -193,3 +193,52 @@ def test_collection_instances_get_one_copy_each_and_their_lights_stand_ins(build
     bake.clear(bpy.context.scene)
     assert _copies() == [] and bulb.data.name in bpy.data.lights
     assert all(not e.hide_render and not e.hide_viewport for e in empties)
+
+
+def test_the_panel_says_when_a_baked_copy_no_longer_matches_its_original(build):
+    """A copy does not follow edits of what it stands for: the panel names the originals edited
+    since the bake (their text, modifiers, transform, or what an instancer instances), and the next
+    bake's copies match again."""
+    from addon import panels
+    build.light("Sun", "SUN", energy=SUN)
+    build.grid("Floor", 20.0, 2)
+    sign = _text()
+    sign.data.body = "Open"
+    tile = build.cube("Tile", (3.0, 0.0, 0.5), 0.5)
+    tile.modifiers.new("Array", "ARRAY").count = 2
+    col = bpy.data.collections.new("ChairSet")
+    bpy.context.scene.collection.children.link(col)
+    chair = build.cube("Chair", (0, 0, 0.5), 0.5)
+    bpy.context.scene.collection.objects.unlink(chair)
+    col.objects.link(chair)
+    bpy.context.view_layer.layer_collection.children["ChairSet"].exclude = True
+    place = bpy.data.objects.new("Place", None)
+    place.instance_type, place.instance_collection = "COLLECTION", col
+    place.location = (-4.0, 0, 0)
+    bpy.context.scene.collection.objects.link(place)
+    scene = bpy.context.scene
+    bake.run_bake(scene, quality="draft", target="VERTEX")
+    assert _copies() == ["Chair.0 (baked)", "Sign (baked)", "Tile (baked)"]
+    assert baked_copies.stale(scene) == [] and panels.stale_line(scene) == ""
+    sign.hide_viewport = False            # looking at the original changes nothing
+    sign.hide_viewport = True
+    assert baked_copies.stale(scene) == []
+
+    sign.data.body = "Closed"
+    assert baked_copies.stale(scene) == ["Sign"]
+    tile.modifiers["Array"].count = 3
+    place.location.x = -5.0
+    assert sorted(baked_copies.stale(scene)) == ["Place", "Sign", "Tile"]
+    line = panels.stale_line(scene)
+    assert line.startswith("Baked copies out of date: ") and all(f"'{n}'" in line for n in ("Place", "Sign", "Tile"))
+    place.location.x = -4.0                # back as baked
+    assert sorted(baked_copies.stale(scene)) == ["Sign", "Tile"]
+    chair.data.vertices[0].co.z += 0.1     # what the instancer instances
+    assert sorted(baked_copies.stale(scene)) == ["Place", "Sign", "Tile"]
+
+    bake.run_bake(scene, quality="draft", target="VERTEX")
+    assert baked_copies.stale(scene) == []
+    bpy.data.objects.remove(tile)
+    assert baked_copies.stale(scene) == ["Tile"]
+    bake.clear(scene)
+    assert _copies() == [] and baked_copies.stale(scene) == []
