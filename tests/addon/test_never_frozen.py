@@ -253,6 +253,44 @@ def test_the_refinement_runs_in_short_steps_and_esc_there_keeps_a_whole_solution
     assert np.max(np.abs(balance) / emitted) < 1e-9
 
 
+def _finer_model_threads():
+    return [t for t in threading.enumerate() if t.name == "radiosity-refine-setup" and t.is_alive()]
+
+
+def test_esc_while_the_finer_model_is_built_ends_its_thread_with_the_solve(build):
+    """A contact refinement pass builds its finer model on a thread of its own (seconds on a large
+    scene): Esc while it runs ends the solve at its next step (the solve's thread only polls that
+    one) and that thread by its next stage; the pass is dropped and the solution before it kept,
+    balanced. (Here the build takes about half a second: the bound is the solve's, generous.)"""
+    build.box_room("Room", size=(4.0, 4.0, 3.0), material=build.material("Wall", base=(0.6, 0.5, 0.4)))
+    for i in range(24):
+        build.cube(f"Box{i}", (0.4 + 0.45 * (i % 8), 0.5 + 0.6 * (i // 8), 0.15), 0.15,
+                   material=build.material(f"Box{i}", base=(0.3, 0.5, 0.7)))
+    build.light("Bulb", "POINT", location=(2.0, 2.0, 2.5), energy=300.0)
+    settings = rc.Settings.preset("draft", tolerance=0.05)
+    job = bake.BakeJob(bpy.context.scene, target="VERTEX", settings=settings, background=True)
+    tick = operators.BakeTicker(job)
+    t0 = time.perf_counter()
+    while not _finer_model_threads():
+        assert not tick(), "the solve ended before a refinement pass built its finer model"
+        assert time.perf_counter() - t0 < 120
+        time.sleep(0.005)
+    building, t_cancel = _finer_model_threads()[0], time.perf_counter()
+    job.cancel()
+    while not tick():
+        assert time.perf_counter() - t0 < 120
+        time.sleep(operators.STEP_SECONDS)
+    building.join(2.5 - (time.perf_counter() - t_cancel))
+    assert not building.is_alive(), "the finer model's thread went on after Esc"
+    assert time.perf_counter() - t_cancel < 2.5
+    report = job.finish()
+    assert report.cancelled and report.ok and "Radiosity" in bpy.data.objects["Room"].data.color_attributes
+    st = report.stats
+    emitted = np.asarray(st["emitted"], float)
+    balance = emitted - np.asarray(st["absorbed"]) - np.asarray(st["escaped"]) - np.asarray(st["unsent"])
+    assert np.max(np.abs(balance) / emitted) < 1e-9
+
+
 def test_an_error_in_the_solve_thread_is_raised_on_the_main_thread(build):
     settings = _contact_room(build)
     job = bake.BakeJob(bpy.context.scene, target="VERTEX", settings=settings)   # its solver, not stepped
