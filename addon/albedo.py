@@ -292,13 +292,13 @@ class TexturedRadiance:
     def radiance_at(self, points, faces, side=+1):
         return self.evaluate(points, faces, side, "radiance")[0]
 
-    def evaluate(self, points, faces, side=+1, quantity="radiance", shadow_samples=None):
+    def evaluate(self, points, faces, side=+1, quantity="radiance", shadow_samples=None, gather=True):
         result = self._result
         pts = np.asarray(points, np.float64).reshape(-1, 3)
         faces = np.asarray(faces, np.int64).reshape(-1)
         if quantity != "radiance" or len(faces) != len(pts) or not len(pts) \
                 or faces.min() < 0 or faces.max() >= len(self._chunk_of):
-            return result.evaluate(points, faces, side, quantity, shadow_samples)   # (its errors too)
+            return result.evaluate(points, faces, side, quantity, shadow_samples, gather)   # (its errors too)
         owner = self._chunk_of[faces]
         textured = np.zeros(len(pts), bool)
         rho = np.zeros((len(pts), 3))
@@ -308,14 +308,14 @@ class TexturedRadiance:
             textured[sel[mask]] = True
             rho[sel[mask]] = r
         if not textured.any():
-            return result.evaluate(pts, faces, side, quantity, shadow_samples)
+            return result.evaluate(pts, faces, side, quantity, shadow_samples, gather)
         # (a point's value does not depend on the others evaluated with it: untextured points get
         # exactly what the Result alone gives them)
         out, visible = np.zeros((len(pts), 3)), np.zeros(len(pts), bool)
         plain = ~textured
         if plain.any():
-            out[plain], visible[plain] = result.evaluate(pts[plain], faces[plain], side, "radiance", shadow_samples)
-        E, seen = result.evaluate(pts[textured], faces[textured], side, "irradiance", shadow_samples)
+            out[plain], visible[plain] = result.evaluate(pts[plain], faces[plain], side, "radiance", shadow_samples, gather)
+        E, seen = result.evaluate(pts[textured], faces[textured], side, "irradiance", shadow_samples, gather)
         out[textured] = shade(rho[textured], E, seen, self._emission[faces[textured]])
         visible[textured] = seen
         return out, visible

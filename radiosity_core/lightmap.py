@@ -199,7 +199,7 @@ class _Evaluator:
             return True
         return False
 
-    def chunks(self, tri, bary, progress=(0.0, 1.0)):
+    def chunks(self, tri, bary, progress=(0.0, 1.0), gather=True):
         """Generator: evaluate in chunks sized to take about STEP_SECONDS each, yielding the
         fraction done mapped into `progress` (lo, hi) between chunks; returns (values, visible)."""
         lo, hi = progress
@@ -209,20 +209,21 @@ class _Evaluator:
         while s < n:
             e = min(n, s + size)
             t = time.perf_counter()
-            vals[s:e], vis[s:e] = self(tri[s:e], bary[s:e])
+            vals[s:e], vis[s:e] = self(tri[s:e], bary[s:e], gather)
             size = _next_size(size, time.perf_counter() - t, floor=64)
             s = e
             yield lo + (hi - lo) * s / n
         return vals, vis
 
-    def __call__(self, tri, bary):
+    def __call__(self, tri, bary, gather=True):
         pts = np.einsum("nk,nkd->nd", bary, self.world[tri])
         vals = np.zeros((len(tri), 3))
         vis = np.zeros(len(tri), bool)
         for s in (1, -1):
             sel = np.flatnonzero(self.tri_side[tri] == s)
             if sel.size:
-                v, ok = self.result.evaluate(pts[sel], self.tri_face[tri[sel]], side=s, quantity=self.quantity)
+                v, ok = self.result.evaluate(pts[sel], self.tri_face[tri[sel]], side=s, quantity=self.quantity,
+                                             gather=gather)
                 vals[sel], vis[sel] = v, ok
         self.points += len(tri)
         return vals, vis
@@ -244,23 +245,25 @@ def _luminance(v):
 
 def bake(result, uw, vertices, faces=None, side=+1, quantity="radiance", samples=3, adaptive=True,
          contrast=0.1, dilate=True, stitch=True, seam_angle=30.0, stitch_weight=0.05,
-         tri_faces=None, tri_sides=None):
+         tri_faces=None, tri_sides=None, carry=True):
     """Evaluate a lightmap for one unwrap. `vertices` are the world-space positions given to the
     scene (scene units), `faces` the global face id of each polygon (from Scene.add_mesh), `side`
     +1/-1 per polygon (back sides of two-sided faces are polygons of their own); or `tri_faces` and
     `tri_sides` per triangle of the unwrap (when the scene's faces are the caller's triangles;
     triangles with face -1, left out of the solve, are not rasterised). `samples` k gives k x k
-    footprint samples where supersampling is needed (everywhere if adaptive=False).
+    footprint samples where supersampling is needed (everywhere if adaptive=False). carry: where
+    the result gathers, footprint samples take the gather's difference from their texel's centre
+    instead of gathering themselves (False: a gather at each sample).
     The whole of iter_bake at once."""
     return run(iter_bake(result, uw, vertices, faces=faces, side=side, quantity=quantity, samples=samples,
                          adaptive=adaptive, contrast=contrast, dilate=dilate, stitch=stitch,
                          seam_angle=seam_angle, stitch_weight=stitch_weight, tri_faces=tri_faces,
-                         tri_sides=tri_sides))
+                         tri_sides=tri_sides, carry=carry))
 
 
 def iter_bake(result, uw, vertices, faces=None, side=+1, quantity="radiance", samples=3, adaptive=True,
               contrast=0.1, dilate=True, stitch=True, seam_angle=30.0, stitch_weight=0.05,
-              tri_faces=None, tri_sides=None):
+              tri_faces=None, tri_sides=None, carry=True):
     """bake() as a generator, for a UI that must stay live: it yields the fraction done (0..1)
     between steps of about STEP_SECONDS of work (texels are evaluated in chunks) and returns the
     Lightmap (StopIteration.value; run() does that)."""
@@ -310,6 +313,18 @@ def iter_bake(result, uw, vertices, faces=None, side=+1, quantity="radiance", sa
         if k % 2:
             keep = ~((ox == 0) & (oy == 0))   # the centre is already evaluated
             ox, oy = ox[keep], oy[keep]
+        # Where the result gathers the indirect light at each point, the footprint samples interpolate
+        # it between elements and take on the difference the gather made at their texel's centre:
+        # the direct light (exact at every sample) is what they are for, and a gather at each of a
+        # texel's samples cost 8 times its centre's rays. (The ring texels around a chart gather
+        # themselves: on a chart's border a room's corner bends the indirect light within a texel,
+        # and carrying the next centre's difference there read 5 % RMS off on the tessellated room.)
+        carry = carry and bool(getattr(result, "gathers", False)) and redo.size > 0
+        if carry:
+            vi, _ = yield from ev.chunks(tri[redo], bary[redo], (0.5, 0.55), gather=False)
+            delta = np.zeros((H * W, 3))
+            R = texel[redo]
+            delta[R] = np.where(vis[R, None] > 0, img[R] - vi, 0.0)
         if redo.size:
             # slices of texels: their sample points are made, evaluated and summed one slice at a time
             num = np.zeros((H * W, 3))
@@ -324,8 +339,10 @@ def iter_bake(result, uw, vertices, faces=None, side=+1, quantity="radiance", sa
                 c = np.stack([t_r % W + 0.5 + np.tile(ox, part.size), t_r // W + 0.5 + np.tile(oy, part.size)], axis=1)
                 b = _bary(c, P[tr, 0], P[tr, 1], P[tr, 2])
                 inside = np.all(b >= -1e-9, axis=1)
-                sv, sok = ev(tr[inside], b[inside])
                 t_in = t_r[inside]
+                sv, sok = ev(tr[inside], b[inside], gather=not carry)
+                if carry:
+                    sv = sv + delta[t_in]
                 w = sok.astype(np.float64)
                 np.add.at(num, t_in, sv * w[:, None])
                 np.add.at(cnt, t_in, w)
@@ -333,7 +350,7 @@ def iter_bake(result, uw, vertices, faces=None, side=+1, quantity="radiance", sa
                 s0 += part.size
                 per = _next_size(per, time.perf_counter() - t_slice)
                 if ev.due():
-                    yield 0.5 + 0.3 * s0 / redo.size
+                    yield 0.55 + 0.25 * s0 / redo.size
             R = texel[redo]
             centre_ok = vis[R]
             num[R] += img[R] * centre_ok[:, None]

@@ -7,7 +7,7 @@ import time
 
 import numpy as np
 
-from . import estimate, gather, lights, stages
+from . import estimate, gather as _gather, lights, stages
 from .errors import RadiosityError
 from .formfactors import per_band
 from .interpolation import CornerValues, locate
@@ -95,19 +95,26 @@ class Result:
 
     QUANTITIES = ("radiance", "irradiance", "indirect")
 
-    def evaluate(self, points, faces, side=+1, quantity="radiance", shadow_samples=None):
+    @property
+    def gathers(self):
+        """True where evaluate() gathers the indirect light at each point (the plan's final gather)."""
+        return self._gathers
+
+    def evaluate(self, points, faces, side=+1, quantity="radiance", shadow_samples=None, gather=True):
         """What a lightmap texel stores, at points on faces: 'radiance' (outgoing, the lit look),
         'irradiance' (W m^-2 arriving, free of albedo) or 'indirect' (outgoing radiance from
         indirect light only, for engines that keep direct light dynamic). Returns (values (N,3),
         visible (N,)): visible is False where the point is buried under or inside other geometry
         or lies on a face skipped as degenerate (its value is then 0). shadow_samples overrides the
         settings' shadow rays per point and emitting patch (a lightmap that averages a texel's
-        footprint already samples the penumbra and can use fewer)."""
-        return stages.run(self.iter_evaluate(points, faces, side, quantity, shadow_samples))
+        footprint already samples the penumbra and can use fewer). gather=False interpolates the
+        indirect light between elements even where the result gathers it (no gather rays: a caller
+        that gathered at a point nearby carries that point's difference over)."""
+        return stages.run(self.iter_evaluate(points, faces, side, quantity, shadow_samples, gather))
 
     RAYS_PER_STEP = 1_000_000    # about 0.3 s of one step's casting and bookkeeping on 2 cores
 
-    def iter_evaluate(self, points, faces, side=+1, quantity="radiance", shadow_samples=None):
+    def iter_evaluate(self, points, faces, side=+1, quantity="radiance", shadow_samples=None, gather=True):
         """evaluate() in steps: a generator that yields the fraction done after each bounded step
         (a final gather over 10^5-10^6 corners takes minutes: a caller reports progress and may
         stop between steps) and returns (values, visible)."""
@@ -153,7 +160,8 @@ class Result:
         yield 0.0
         direct = np.zeros((S, 3))
         buried = np.zeros(S, bool)
-        K = len(gather._directions(solver.settings.gather_resolution)[1]) if self._gathers else 0
+        gathers = self._gathers and gather
+        K = len(_gather._directions(solver.settings.gather_resolution)[1]) if gathers else 0
         work = (6 + K) * S          # until the buried sites, which gather nothing, are known
         chunk = max(256, self.RAYS_PER_STEP // 6)
         for a in range(0, S, chunk):
@@ -164,7 +172,7 @@ class Result:
             if quantity != "indirect" and lit.size:
                 direct[a + lit] = self._direct_at(p[s_[lit]], normal[s_[lit]], off[s_[lit]], shadow_samples)
             yield 6 * min(a + chunk, S) / work
-        if self._gathers:
+        if gathers:
             # buried sites (the insides of closed parts, the backs of walls) read 0: no gather
             live = np.flatnonzero(~buried)
             first, group, N0 = self._gather_points(q[ok][site[live]], normal[site[live]])
@@ -183,7 +191,7 @@ class Result:
                 g = np.arange(a, min(a + chunk, G))
                 mine = by_group[bounds[i]:bounds[i + 1]]
                 rep = site[live[first[g]]]
-                E_in[live[mine]] = gather.incident_radiance(m, seen, p[rep], N0[g], lift[g][:, None] * N0[g],
+                E_in[live[mine]] = _gather.incident_radiance(m, seen, p[rep], N0[g], lift[g][:, None] * N0[g],
                                                             solver.settings.gather_resolution,
                                                             receivers=(group[mine] - a, normal[site[live[mine]]]))
                 yield (6 * S + min(a + chunk, G) * K) / work
@@ -222,7 +230,7 @@ class Result:
         mean = np.zeros((at.max() + 1, 3))
         np.add.at(mean, at, normal)
         mean /= np.maximum(np.linalg.norm(mean, axis=1, keepdims=True), 1e-300)
-        alone = np.einsum("ij,ij->i", normal, mean[at]) < np.cos(gather.SHARE_ANGLE)
+        alone = np.einsum("ij,ij->i", normal, mean[at]) < np.cos(_gather.SHARE_ANGLE)
         key = np.column_stack([pos, np.where(alone, np.arange(len(q)), -1)])
         _, first, group = np.unique(key, axis=0, return_index=True, return_inverse=True)
         group = group.reshape(-1)
@@ -252,7 +260,7 @@ class Result:
                 seen[e] -= m.rho[e] * lights.lamp_irradiance(m, m.rep[e], n, self._solver.ff.recv_offset[e]) / np.pi
                 yield
         corners = yield from CornerValues.iter_new(d, self.element_area, np.maximum(seen, 0.0))
-        self._seen = gather.SeenRadiance(d, corners.cv, lamps)
+        self._seen = _gather.SeenRadiance(d, corners.cv, lamps)
 
     def _direct_at(self, p, n, off, shadow_samples=None):
         """Direct radiance factor at points: sum over exact emitter patches of L_e x F, plus the
