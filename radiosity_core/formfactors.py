@@ -40,6 +40,12 @@ def band_sum(a):
     return np.array([a[:, c].sum() for c in range(a.shape[1])])
 
 
+def _rng(seed):
+    """np.random.default_rng(seed): the same generator and stream, built directly (default_rng's
+    argument handling cost more than the generator, once per row)."""
+    return np.random.Generator(np.random.PCG64(seed))
+
+
 def tally(e, w, size):
     """(sorted unique e, the sum of w over each), summed in the order of e as np.unique's inverse
     and np.bincount would (so the same values); by a dense count where e is not sparse in size."""
@@ -199,7 +205,8 @@ class FormFactors:
         d, m = self.d, self.m
         F_through = None
         if points is None:
-            points, normals, offsets = m.rep[ids], d.e_normal[ids], self.recv_offset[ids]
+            # np.take: a 2-D fancy index of (n, 3) rows is several times slower
+            points, normals, offsets = (np.take(a, ids, axis=0) for a in (m.rep, d.e_normal, self.recv_offset))
         F = self._unoccluded(j, points, normals)
         rays = 0
         if self.occlusion and len(points):
@@ -234,12 +241,12 @@ class FormFactors:
         """Scale F[vis_idx] by the fraction of clear shadow rays from each receiver to the patch's
         sample points S; with panes, add what comes through them to F_through. Returns rays cast."""
         m = self.m
-        o = np.repeat(points[vis_idx] + offsets[vis_idx], len(S), axis=0)
+        o = np.repeat(np.take(points, vis_idx, axis=0) + np.take(offsets, vis_idx, axis=0), len(S), axis=0)
         t = np.tile(S, (vis_idx.size, 1))
         dirv = t - o
         # only samples in front of the receiver's tangent plane: Lambert's clipped polygon
         # already left out the part behind it
-        front = np.einsum("ij,ij->i", dirv, np.repeat(normals[vis_idx], len(S), axis=0)) > 0
+        front = np.einsum("ij,ij->i", dirv, np.repeat(np.take(normals, vis_idx, axis=0), len(S), axis=0)) > 0
         clear = np.zeros(len(o), bool)
         tmax = np.full(int(front.sum()), 1 - 1e-5)
         if F_through is not None:
@@ -281,7 +288,7 @@ class FormFactors:
 
     def _in_front(self, j, ids):
         d = self.d
-        rel = self.m.rep[ids] - d.p_centroid[j]
+        rel = np.take(self.m.rep, ids, axis=0) - d.p_centroid[j]
         front = rel @ d.p_normal[j] > 1e-9
         return ids[front & (self.d.e_patch[ids] != j)]
 
@@ -402,10 +409,14 @@ class FormFactors:
         for _beyond)."""
         d, m = self.d, self.m
         parts = [hemicube.world_directions(R, d.p_normal[j], rng.uniform(0, 2 * np.pi), self._edge(j)) for _ in eyes]
-        dirs = np.concatenate([p[0] for p in parts])
-        w = np.concatenate([p[1] for p in parts]) / len(eyes)
-        o = np.repeat(eyes, [len(p[0]) for p in parts], axis=0)
-        tri, dist = m.caster.intersect(np.ascontiguousarray(o), dirs)
+        if len(eyes) == 1:   # the common case: no copies (the caster makes its own float32 arrays)
+            (dirs, w), = parts
+            o = np.broadcast_to(eyes[0], dirs.shape)
+        else:
+            dirs = np.concatenate([p[0] for p in parts])
+            w = np.concatenate([p[1] for p in parts]) / len(eyes)
+            o = np.repeat(eyes, [len(p[0]) for p in parts], axis=0)
+        tri, dist = m.caster.intersect(o, dirs)
         elem, recv, black, ignore = self._classify_hits(j, dirs, tri)
         keep = 1.0 - w[ignore].sum()
         w = w / keep if keep > 0 else w
@@ -470,7 +481,7 @@ class FormFactors:
 
     def _hemicube_row(self, j, coarse=False):
         d, m, s = self.d, self.m, self.s
-        rng = np.random.default_rng([self.rng_seed, *self._key(j)])
+        rng = _rng([self.rng_seed, *self._key(j)])
         # a patch that carries little flux gets half the resolution: its error weighs little
         R = max(8, (s.hemicube_resolution // 2) // 2 * 2) if coarse else s.hemicube_resolution
         eyes = self._eyes(j, s.hemicube_eyes)
@@ -483,7 +494,7 @@ class FormFactors:
             # a finely tessellated neighbourhood: the nearest receivers get exact factors, the rest
             # the hemi-cube's (the proximity error falls off with distance; the cost must not grow
             # with the modeller's triangles)
-            dist = np.linalg.norm(self.m.rep[near] - self.p_origin[j], axis=1)
+            dist = np.linalg.norm(np.take(self.m.rep, near, axis=0) - self.p_origin[j], axis=1)
             near = np.sort(near[np.argsort(dist, kind="stable")[:NEAR_MAX]])
         if not near.size:
             scale = (hit_frac - black_frac) / F_hc.sum() if F_hc.sum() > 0 else 1.0
@@ -551,7 +562,7 @@ class FormFactors:
 
     def _montecarlo_row(self, j):
         d, m, s = self.d, self.m, self.s
-        rng = np.random.default_rng([self.rng_seed, *self._key(j), 7])
+        rng = _rng([self.rng_seed, *self._key(j), 7])
         n = 3 * s.hemicube_resolution ** 2
         # random points on the patch (free elements, by area), cosine-distributed directions
         elems = self.senders[j]

@@ -130,14 +130,14 @@ def resolve(ff, j, ids, F, near):
     passing = np.any(m.tau[ids] > 0, axis=1) if ff.any_panes else np.zeros(len(ids), bool)
     cand = np.flatnonzero(member(ids, near) & ~passing)
     is_near = np.zeros(len(ids), bool)
-    is_near[cand[nearest(m.rep[ids[cand]], ff.p_origin[j], len(src))]] = True
+    is_near[cand[nearest(np.take(m.rep, ids[cand], axis=0), ff.p_origin[j], len(src))]] = True
     is_far = ~is_near & ~passing & (F > 0)
     if not is_near.any() or not is_far.any():
         return None
     at = np.concatenate([np.flatnonzero(is_near), np.flatnonzero(is_far)])
     rid, Fn = ids[is_near], F[is_near].astype(np.float64)
     far_ids, Ff = ids[is_far], F[is_far].astype(np.float64)
-    share = element_shares(ff, src, m.rep[rid], d.e_normal[rid])
+    share = element_shares(ff, src, np.take(m.rep, rid, axis=0), np.take(d.e_normal, rid, axis=0))
     # element e's flux is spread over its whole polygon; the patch's over its free area
     N = Fn[:, None] * share * (ff.p_area[j] / d.e_area[src])[None, :]
     s, far_sum = Fn.sum(), Ff.sum()
