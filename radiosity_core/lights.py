@@ -46,16 +46,19 @@ def point_irradiance(model, light, points, normals, offsets):
 
 def sun_irradiance(model, sun, points, normals, offsets):
     to_sun = -sun["direction"]
-    cos = normals @ to_sun
-    g = np.maximum(cos, 0.0)
+    g = np.maximum(normals @ to_sun, 0.0)
     lit = np.flatnonzero(g > 0)
-    rays = 0
+    caster = model.caster
+    if lit.size and not caster.transmissive:
+        # an opaque scene: one occlusion query per lit point, the light a cosine times a flag
+        o = points[lit] + offsets[lit]
+        g[lit[caster.occluded(o, np.broadcast_to(to_sun, (lit.size, 3)).copy(), np.full(lit.size, np.inf))]] = 0.0
+        return g[:, None] * sun["strength"][None, :], lit.size
     through = np.zeros((len(points), 3))
     if lit.size:
-        through[lit] = model.caster.through(points[lit] + offsets[lit], np.broadcast_to(to_sun, (lit.size, 3)).copy(),
-                                            np.full(lit.size, np.inf))
-        rays = lit.size
-    return g[:, None] * sun["strength"][None, :] * through, rays
+        through[lit] = caster.through(points[lit] + offsets[lit], np.broadcast_to(to_sun, (lit.size, 3)).copy(),
+                                      np.full(lit.size, np.inf))
+    return g[:, None] * sun["strength"][None, :] * through, lit.size
 
 
 SKY_RAY_BUDGET = 48_000_000   # sky rays for one set of points; more points get coarser hemi-cubes
