@@ -84,18 +84,29 @@ class Model:
         t1 /= np.maximum(np.linalg.norm(t1, axis=1, keepdims=True), 1e-300)
         t2 = np.cross(n, t1)
         c, s = 0.5, np.sqrt(0.75)
-        dirs = np.stack([n, c * n + s * t1, c * n - s * t1, c * n + s * t2, c * n - s * t2], axis=1).reshape(-1, 3)
-        tri, _ = self.caster.intersect(np.repeat(p, 5, axis=0), dirs)
+        dirs = np.stack([n, c * n + s * t1, c * n - s * t1, c * n + s * t2, c * n - s * t2], axis=1)
+        # three probes first: all three on a black back (or none) decide the majority of five, and
+        # only the points they leave open cast the other two
+        count = self._backs(np.repeat(p, 3, axis=0), dirs[:, :3].reshape(-1, 3)).reshape(-1, 3).sum(axis=1)
+        open_ = np.flatnonzero((count == 1) | (count == 2))
+        if open_.size:
+            more = self._backs(np.repeat(p[open_], 2, axis=0), dirs[open_, 3:].reshape(-1, 3))
+            count[open_] += more.reshape(-1, 2).sum(axis=1)
+        return count >= 3
+
+    def _backs(self, o, dirs):
+        """True where a probe ray hits the black back of a one-sided face or the inside of a closed
+        two-sided solid (a beam passing through a wall of a mesh read as two-sided)."""
+        tri, _ = self.caster.intersect(o, dirs)
         d = self.disc
         g = d.tri_geom[np.maximum(tri, 0)]
-        # the black back of a one-sided face, or the inside of a closed two-sided solid
         solid = d.geom_back[g] < 0
         if d.geom_closed is not None:
             solid |= d.geom_closed[g]
         back = (tri >= 0) & (np.einsum("ij,ij->i", dirs, d.geom_normal[g]) > 0) & solid
         if self.caster.transmissive:   # behind a window pane or a see-through emitter is not inside
             back &= self.caster._opaque[np.maximum(tri, 0)]
-        return back.reshape(-1, 5).sum(axis=1) >= 3
+        return back
 
     def classify_buried(self, samples_per_side=3, stages=QUIET):
         """A sample point is buried when most rays leaving it hit the black back of one-sided faces
