@@ -96,8 +96,9 @@ class Row:
         F = per_band(self.F.astype(np.float64))
         # band-major (bands, n): numpy's (n, 1) x (n, 3) broadcasting is several times slower
         FT = F.T if F.shape[1] > 1 else F[:, 0][None, :]
-        FRT = FT * np.take(rho.T, self.ids, axis=1)
-        passed = (FT * np.take(tau.T, self.ids, axis=1)).sum(axis=1) if tau is not None else 0.0
+        band_major = lambda a: np.ascontiguousarray(np.take(a, self.ids, axis=0).T)
+        FRT = FT * band_major(rho)
+        passed = (FT * band_major(tau)).sum(axis=1) if tau is not None else 0.0
         F_sum = FT.sum(axis=1)
         self.absorb = F_sum - FRT.sum(axis=1) - passed
         self.pids, inv = dense_rank(e_patch[self.ids])

@@ -164,20 +164,24 @@ class SweepCorrection:
         self.empty = not res
         if self.empty:
             return
-        cat = lambda f, dt: np.concatenate([f(j, q) for j, q in res]).astype(dt)
+        js = np.array([j for j, _ in res], np.int64)
+        n_ids = np.array([len(q.ids) for _, q in res])
+        n_src = np.array([len(q.src) for _, q in res])
+        n_far = np.array([len(q.far_ids) for _, q in res])
+        cat = lambda f, dt: np.concatenate([f(q) for _, q in res]).astype(dt, copy=False)
         # the element-to-element part is the big one: stored as compactly as the rows are
-        self.n_recv = cat(lambda j, q: np.repeat(q.ids, len(q.src)), np.int32)
-        self.n_src = cat(lambda j, q: np.tile(q.src, len(q.ids)), np.int32)
-        self.n_val = cat(lambda j, q: q.N.ravel(), np.float32)
-        self.u_recv = cat(lambda j, q: q.ids, np.int64)
-        self.u_owner = cat(lambda j, q: np.full(len(q.ids), j), np.int64)
-        self.u_val = cat(lambda j, q: q.F, np.float64)
-        self.d_src = cat(lambda j, q: q.src, np.int64)
-        self.d_owner = cat(lambda j, q: np.full(len(q.src), j), np.int64)
-        self.d_val = cat(lambda j, q: q.sdev, np.float64)
-        self.f_recv = cat(lambda j, q: q.far_ids, np.int64)
-        self.f_owner = cat(lambda j, q: np.full(len(q.far_ids), j), np.int64)
-        self.f_val = cat(lambda j, q: q.far_w, np.float64)
+        self.u_recv = cat(lambda q: q.ids, np.int64)
+        self.n_recv = np.repeat(self.u_recv, np.repeat(n_src, n_ids)).astype(np.int32)
+        self.n_src = cat(lambda q: np.tile(q.src, len(q.ids)), np.int32)
+        self.n_val = cat(lambda q: q.N.ravel(), np.float32)
+        self.u_owner = np.repeat(js, n_ids)
+        self.u_val = cat(lambda q: q.F, np.float64)
+        self.d_src = cat(lambda q: q.src, np.int64)
+        self.d_owner = np.repeat(js, n_src)
+        self.d_val = cat(lambda q: q.sdev, np.float64)
+        self.f_recv = cat(lambda q: q.far_ids, np.int64)
+        self.f_owner = np.repeat(js, n_far)
+        self.f_val = cat(lambda q: q.far_w, np.float64)
 
     def delta(self, unsent, phi):
         """(E, bands) to add to a sweep's incident flux when the elements send unsent (E, bands)
