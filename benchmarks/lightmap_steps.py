@@ -43,6 +43,27 @@ def page(size, chart_px=96, gap=8, seed=1):
     return covered, covered & (vis > 0), chart, owner, img, vis
 
 
+def page_unwrap(size, chart_px=96, gap=8):
+    """The same page's charts as an unwrap rasterize() reads: two UV triangles per chart."""
+    from types import SimpleNamespace
+    uv, tris = [], []
+    step = chart_px + gap
+    for y in range(gap, size - chart_px, step):
+        for x in range(gap, size - chart_px, step):
+            k = len(uv)
+            uv += [(x, y), (x + chart_px, y), (x + chart_px, y + chart_px), (x, y + chart_px)]
+            tris += [(k, k + 1, k + 2), (k, k + 2, k + 3)]
+    return SimpleNamespace(size=(size, size), uv=np.array(uv, float) / size, triangles=np.array(tris))
+
+
+def one_call_texels(uw):
+    """The covered texels as the phase found them before: every pair at once, then np.unique."""
+    texel, tri, bary = lightmap.rasterize(uw, chunk=1 << 40)
+    texel, first = np.unique(texel, return_index=True)
+    yield None
+    return texel, tri[first], bary[first]
+
+
 def timed(make, rows):
     """Run the generator make(rows) to its end: (total s, bands, longest band s)."""
     steps = make(rows)
@@ -72,7 +93,9 @@ def main():
     def dilate(rows):
         return lightmap._iter_dilate(img.copy(), filled.copy(), chart.copy(), passes=5, rows=rows)
 
+    uw = page_unwrap(S)
     steps = [
+        ("texels (rasterise)", lambda rows: one_call_texels(uw) if rows else lightmap._iter_texels(uw)),
         ("supersampling flags", lambda rows: lightmap._iter_flags(covered, vis, img, 0.1, rows)),
         ("ring candidates", lambda rows: lightmap._iter_ring(covered, owner, rows)),
         ("dilation (5 rings)", dilate),

@@ -83,6 +83,24 @@ def rasterize(uw, chunk=2_000_000, skip=None):
     """All (texel, triangle) pairs whose texel centre lies in the UV triangle (edges inclusive),
     leaving out triangles marked in `skip`. Returns texel flat indices (j*W + i), triangle ids and
     barycentric coordinates."""
+    return run(iter_rasterize(uw, chunk, skip))
+
+
+def iter_rasterize(uw, chunk=1 << 17, skip=None):
+    """rasterize as a generator: the texels of the triangles' pixel boxes are tested `chunk` at a
+    time (a large triangle's box in several chunks), yielding after each; returns what rasterize
+    returns, in the same order."""
+    out = []
+    for piece in _raster_chunks(uw, chunk, skip):
+        out.append(piece)
+        yield None
+    if not out:
+        return np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros((0, 3))
+    return tuple(np.concatenate(a) for a in zip(*out))
+
+
+def _raster_chunks(uw, chunk, skip):
+    """Generator of rasterize's (texels, triangles, barycentrics), a chunk of box texels at a time."""
     W, H = uw.size
     P = _tri_pixels(uw)
     if skip is not None:
@@ -92,29 +110,47 @@ def rasterize(uw, chunk=2_000_000, skip=None):
     nx = np.maximum(hi[:, 0] - lo[:, 0] + 1, 0)
     ny = np.maximum(hi[:, 1] - lo[:, 1] + 1, 0)
     n = nx * ny
-    out_t, out_tri, out_b = [], [], []
-    order = np.arange(len(P))
     cum = np.cumsum(n)
-    s = 0
-    while s < len(P):
-        base = cum[s - 1] if s else 0
-        e = int(np.searchsorted(cum, base + chunk, side="right"))
-        e = max(e, s + 1)
-        tri = np.repeat(order[s:e], n[s:e])
-        if tri.size:
-            k = np.arange(tri.size) - np.repeat(np.concatenate([[0], np.cumsum(n[s:e])[:-1]]), n[s:e])
-            i = lo[tri, 0] + k % nx[tri]
-            j = lo[tri, 1] + k // nx[tri]
-            c = np.stack([i + 0.5, j + 0.5], axis=1)
-            b = _bary(c, P[tri, 0], P[tri, 1], P[tri, 2])
-            inside = np.all(b >= -1e-9, axis=1)
-            out_t.append((j * W + i)[inside])
-            out_tri.append(tri[inside])
-            out_b.append(b[inside])
-        s = e
-    if not out_t:
-        return np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros((0, 3))
-    return np.concatenate(out_t), np.concatenate(out_tri), np.concatenate(out_b)
+    total = int(cum[-1]) if len(cum) else 0
+    start = cum - n
+    chunk = max(int(chunk), 1)
+    for g0 in range(0, total, chunk):
+        # box texels g0.. in triangle order, each triangle's in row order (k)
+        g = np.arange(g0, min(g0 + chunk, total), dtype=np.int64)
+        tri = np.searchsorted(cum, g, side="right")
+        k = g - start[tri]
+        i = lo[tri, 0] + k % nx[tri]
+        j = lo[tri, 1] + k // nx[tri]
+        c = np.stack([i + 0.5, j + 0.5], axis=1)
+        b = _bary(c, P[tri, 0], P[tri, 1], P[tri, 2])
+        inside = np.all(b >= -1e-9, axis=1)
+        yield (j * W + i)[inside], tri[inside], b[inside]
+
+
+def _iter_texels(uw, skip=None, chunk=1 << 17):
+    """Generator (yields between bounded steps), returns (texels, triangles, barycentrics): each
+    covered texel once, in texel order, with the first of rasterize's pairs that covers it, as
+    np.unique(rasterize's texels, return_index=True) picks, without a pass over all the pairs at once
+    (tens of millions on a full 4096 x 4096 page)."""
+    W, H = uw.size
+    claimed = np.zeros(H * W, bool)
+    tri_at = np.empty(H * W, np.int64)       # read only where claimed
+    bary_at = np.empty((H * W, 3))
+    for t, tri, b in _raster_chunks(uw, chunk, skip):
+        u, first = np.unique(t, return_index=True)
+        keep = first[~claimed[u]]           # the chunk's first pair of a texel no earlier chunk had
+        claimed[t[keep]] = True
+        tri_at[t[keep]], bary_at[t[keep]] = tri[keep], b[keep]
+        yield None
+    n = int(np.count_nonzero(claimed))
+    texel, tri, bary = np.empty(n, np.int64), np.empty(n, np.int64), np.empty((n, 3))
+    k = 0
+    for r0, r1 in _bands(H, W):
+        idx = np.flatnonzero(claimed[r0 * W:r1 * W]) + r0 * W
+        texel[k:k + len(idx)], tri[k:k + len(idx)], bary[k:k + len(idx)] = idx, tri_at[idx], bary_at[idx]
+        k += len(idx)
+        yield None
+    return texel, tri, bary
 
 
 def texel_points(uw, vertices, skip=None):
@@ -273,9 +309,7 @@ def iter_bake(result, uw, vertices, faces=None, side=+1, quantity="radiance", sa
     W, H = uw.size
     tri_face, tri_side = _per_triangle(uw, faces, side, tri_faces, tri_sides)
     ev = _Evaluator(result, uw, vertices, tri_face, tri_side, quantity)
-    texel, tri, bary = rasterize(uw, skip=tri_face < 0)
-    texel, first = np.unique(texel, return_index=True)
-    tri, bary = tri[first], bary[first]
+    texel, tri, bary = yield from _forward(_iter_texels(uw, skip=tri_face < 0), 0.0)
     tri_chart = uw.chart[uw.tri_polygon]
     t_raster = time.perf_counter() - t0
     yield 0.05
@@ -285,9 +319,10 @@ def iter_bake(result, uw, vertices, faces=None, side=+1, quantity="radiance", sa
     covered = np.zeros(H * W, bool)
     chart = np.full(H * W, -1, np.int64)
     owner = np.full(H * W, -1, np.int64)
-    covered[texel] = True
-    chart[texel] = tri_chart[tri]
-    owner[texel] = tri
+    for k0 in range(0, len(texel), 4 * BAND_TEXELS):     # scattered a slice at a time
+        t, tr = texel[k0:k0 + 4 * BAND_TEXELS], tri[k0:k0 + 4 * BAND_TEXELS]
+        covered[t], chart[t], owner[t] = True, tri_chart[tr], tr
+        yield 0.05
     P = _tri_pixels(uw)
 
     # pass 1: texel centres (one point first: the solution builds its interpolation on first use)
@@ -295,8 +330,10 @@ def iter_bake(result, uw, vertices, faces=None, side=+1, quantity="radiance", sa
         ev(tri[:1], bary[:1])
         yield 0.05
     v, ok = yield from ev.chunks(tri, bary, (0.05, 0.5))
-    img[texel] = v
-    vis[texel] = ok
+    for k0 in range(0, len(texel), 4 * BAND_TEXELS):
+        t = texel[k0:k0 + 4 * BAND_TEXELS]
+        img[t], vis[t] = v[k0:k0 + 4 * BAND_TEXELS], ok[k0:k0 + 4 * BAND_TEXELS]
+        yield 0.5
     # pass 2: supersample the footprint where visibility or value changes nearby
     k = max(int(samples), 1)
     if k > 1:

@@ -118,3 +118,34 @@ def test_an_exr_closed_half_way_leaves_the_folder_as_it_was(tmp_path):
     run(imageio.iter_write_exr(path, img * 2, rows=4))
     assert sorted(os.listdir(tmp_path)) == ["page.exr"]
     assert np.array_equal(imageio.read_image(path)[0][..., :3], img * 2)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_covered_texels_found_in_bounded_steps_are_rasterizes_first_pairs(seed, monkeypatch):
+    """The texels each covered once, with the first triangle that covers it, as np.unique of
+    rasterize's pairs gives, found a chunk of box texels at a time (a triangle larger than a
+    chunk in several) and listed a band at a time."""
+    from types import SimpleNamespace
+    import warnings
+    rng = np.random.default_rng(seed)
+    T = int(rng.integers(2, 40))
+    uw = SimpleNamespace(size=(int(rng.integers(8, 90)), int(rng.integers(8, 90))), uv=rng.random((3 * T, 2)),
+                         triangles=np.arange(3 * T).reshape(T, 3))
+    skip = rng.random(T) < 0.2
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)     # the skipped triangles' corners are at infinity
+        texel, tri, bary = lightmap.rasterize(uw, chunk=1 << 40, skip=skip)
+        assert all(np.array_equal(a, b) for a, b in zip((texel, tri, bary), lightmap.rasterize(uw, chunk=7, skip=skip)))
+        want, first = np.unique(texel, return_index=True)
+        monkeypatch.setattr(lightmap, "BAND_TEXELS", 50)
+        steps = lightmap._iter_texels(uw, skip=skip, chunk=64)
+        n, got = 0, None
+        while got is None:
+            try:
+                next(steps)
+                n += 1
+            except StopIteration as stop:
+                got = stop.value
+    assert np.array_equal(got[0], want) and np.array_equal(got[1], tri[first]) and np.array_equal(got[2], bary[first])
+    boxes = int(np.ceil(len(texel) / 64))
+    assert n >= boxes          # at least one step per chunk of 64 box texels
