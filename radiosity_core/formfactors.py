@@ -485,7 +485,7 @@ class FormFactors:
         rng = _rng([self.rng_seed, *self._key(j)])
         # a patch that carries little flux gets half the resolution: its error weighs little
         R = max(8, (s.hemicube_resolution // 2) // 2 * 2) if coarse else s.hemicube_resolution
-        eyes = self._eyes(j, s.hemicube_eyes)
+        eyes = self._eyes(j, max(s.hemicube_eyes, s.cluster_eyes) if self.multi[j] else s.hemicube_eyes)
         # several eyes share the pixels (same rays in all): the row averages over the patch
         Re = max(8, int(round(R / np.sqrt(len(eyes)))) // 2 * 2)
         ids_hc, F_hc, hit_frac, black_frac, rays, cast = self._cast_hemicubes(j, Re, eyes, rng)

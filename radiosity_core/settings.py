@@ -21,6 +21,8 @@ class Settings:
     max_patches: int = 8_000             # no patch smaller than the scene's area / max_patches (one side)
     hemicube_resolution: int = 48        # pixels across the top face (of one eye if there is one)
     hemicube_eyes: int = 1               # k x k hemi-cubes per patch sharing those pixels
+    cluster_eyes: int = 2                # ... for a patch that clusters several small pieces: its light
+                                         # leaves from across its cell, not from one point of it
     coarse_below: float = 0.1            # patches whose first shot is weaker than this share of the
                                          # strongest get half the resolution (0 = never)
     method: str = "hemicube"
