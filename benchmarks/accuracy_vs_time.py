@@ -10,14 +10,14 @@ Scenes and their trusted answers:
   cornell    the published Cornell box (radiosity_core.scenes.cornell_box), against a converged solve at
              the 'reference' preset cached in benchmarks/references/cornell_reference.npz (see the README
              there; --rebuild-references recomputes it, ~5 min here).
-  cube05/09  the closed unit cube of REFERENCES.md 2.3 (ceiling exitance 1, rho 0.5 / 0.9) against its
+  cube05/09  the closed unit cube of docs/references.md 2.3 (ceiling exitance 1, rho 0.5 / 0.9) against its
              mesh-converged face averages (radiance = B/pi).
   furnace09  the same cube with every face emitting exitance 1, rho 0.9: B = E/(1-rho) = 10 everywhere.
   rayrad     the seed article's RAY_RAD room (radiosity_core.scenes.ray_rad_room: 4 x 6 x 3, rho 0.7, a 1 x 1
              light under the ceiling) against a 'reference' preset solve of its face averages, cached in
              benchmarks/references/ray_rad_reference.npz (no closed form exists).
   ff         the cube with rho = 0: irradiance at the floor centre = F(dA -> parallel 1x1 square at 1),
-             REFERENCES.md 1(c) centred value 0.2394564705 (point metric only).
+             docs/references.md 1(c) centred value 0.2394564705 (point metric only).
 
 Errors (on the sum of the RGB channels, as benchmarks/solve_speed.py):
   face_rms / face_max   RMS / max over faces of |ours - ref| / ref of the face averages (emitters excluded)
@@ -58,9 +58,9 @@ SURFACES = {"floor": "floor", "back_wall": "back_wall", "left_wall_red": "red_wa
             "right_wall_green": "green_wall", "ceiling": "ceiling"}   # blend object -> scenes.cornell_box name
 LEVELS = (0.05, 0.02, 0.01, 0.005)
 
-# REFERENCES.md 2.3, mesh-converged face averages (extrapolated), exitance B; radiance = B / pi
+# docs/references.md 2.3, mesh-converged face averages (extrapolated), exitance B; radiance = B / pi
 CUBE_REF = {0.5: (1.1043620, 0.1712160, 0.1811055), 0.9: (2.4193721, 1.4878854, 1.5231854)}
-FF_CENTRED = 0.2394564705               # REFERENCES.md 1(c): floor centre -> 1x1 ceiling at 1
+FF_CENTRED = 0.2394564705               # docs/references.md 1(c): floor centre -> 1x1 ceiling at 1
 
 
 # --------------------------------------------------------------------------------------------------
@@ -261,7 +261,7 @@ def face_errors(scene_name, face, ref):
     elif scene_name in ("cube05", "cube09"):
         be, bo, bs = CUBE_REF[0.5 if scene_name == "cube05" else 0.9]
         b = 3 * np.array([bo, be, bs, bs, bs, bs]) / np.pi
-        # the ceiling emits: compare its total (emission + reflected), as REFERENCES gives B
+        # the ceiling emits: compare its total (emission + reflected), as docs/references.md gives B
         a = s
     elif scene_name == "furnace09":
         a, b = s, np.full(6, 3 * 10 / np.pi)
@@ -683,9 +683,9 @@ def write_outputs(rows, ref, elapsed, quick):
                  f"| {r['peak_mb']:.0f} | {pct(r['face_rms'])} | {pct(r['face_max'])} | {pct(r['pt_nrms'])} "
                  f"| {pct(r['pt_relrms'])} | {pct(r['pt_max'])} | {pct(r['floor_nrms'])} |")
     L += ["", "## Radiosity, scenes with closed-form answers", "",
-          "cube05/cube09: REFERENCES.md 2.3 mesh-converged face averages; furnace09: B = E/(1-rho) = 10; "
+          "cube05/cube09: docs/references.md 2.3 mesh-converged face averages; furnace09: B = E/(1-rho) = 10; "
           "rayrad: the seed's RAY_RAD room against a 'reference' preset solve (no closed form); "
-          "ff: irradiance at the floor centre of the black cube = 0.2394564705 (REFERENCES.md 1(c)).", "",
+          "ff: irradiance at the floor centre of the black cube = 0.2394564705 (docs/references.md 1(c)).", "",
           "| scene | settings | elements | shots | seconds | peak MB | face rms | face max | point error |",
           "|---|---|---|---|---|---|---|---|---|"]
     for r in [r for r in rows if r["scene"] != "cornell"]:
