@@ -247,7 +247,7 @@ def stat_lines(stats, quality, seconds):
         if (stats.get("plan") or {}).get("final_gather"):
             # the Cornell box's figure says nothing of a scene of many small faces
             lines.append(f"Expected error: these settings measure about {stats['estimated_error']:.1%} on the "
-                         "Cornell box, but this scene is made of many small faces, where they measure 13-14 % "
+                         "Cornell box, but this scene is made of many small faces, where they measure about 10 % "
                          "(a real 125k-triangle scene at draft and medium, docs/scale.md)")
         else:
             lines.append(f"Expected error for these settings: about {stats['estimated_error']:.1%} "
