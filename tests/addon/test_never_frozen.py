@@ -134,11 +134,12 @@ def _long_worker_steps(monkeypatch, seconds):
 
 
 def _contact_room(build):
-    """A room with four boxes standing on its floor: at draft the contact refinement along their
+    """A room with eight boxes standing on its floor: at draft the contact refinement along their
     feet takes seconds; a loose tolerance keeps the shooting before it short."""
     build.box_room("Room", size=(4.0, 4.0, 3.0), material=build.material("Wall", base=(0.6, 0.5, 0.4)))
-    for i in range(4):
-        build.cube(f"Box{i}", (0.6 + 0.7 * i, 0.8, 0.25), 0.25, material=build.material(f"Box{i}", base=(0.3, 0.5, 0.7)))
+    for i in range(8):
+        build.cube(f"Box{i}", (0.6 + 0.7 * (i % 4), 0.8 + 2.0 * (i // 4), 0.25), 0.25,
+                   material=build.material(f"Box{i}", base=(0.3, 0.5, 0.7)))
     build.light("Bulb", "POINT", location=(2.0, 2.0, 2.5), energy=300.0)
     return rc.Settings.preset("draft", tolerance=0.05)
 
@@ -171,7 +172,8 @@ def test_the_solve_runs_beside_the_ui_and_gives_the_plain_solve(build, monkeypat
         time.sleep(operators.STEP_SECONDS)   # Blender's timer: the UI's own time between events
     report = job.finish()
     assert not report.cancelled
-    assert job.solver.stage_seconds["refinement"] > 1.0, job.solver.stage_seconds
+    # the contact refinement ran, as steps longer than LONG_STEP (how long in all depends on the machine)
+    assert job.solver.stage_seconds["refinement"] > LONG_STEP, job.solver.stage_seconds
     assert mid_step >= 5, "the main thread was not polled while the worker was inside a long step"
     assert max(cpu) < POLL_CPU, f"a poll took {max(cpu):.3f} s of the main thread's CPU"
     assert max(wall) < LONGEST, f"a poll took {max(wall):.3f} s"
