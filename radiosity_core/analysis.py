@@ -8,6 +8,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from . import gather
+
 EFFECTS = ("occlusion", "color", "interreflection", "point_lights", "sun", "sky", "two_sided", "transmission",
            "refinement", "final_gather")
 
@@ -54,7 +56,7 @@ def _occlusion(model):
 
 def _transmission(model):
     """Do some faces let light through (window panes, cut-outs)? Only then are rays followed past
-    the faces they hit; an opaque scene casts exactly the rays it did before."""
+    the faces they hit; an opaque scene casts no ray past a hit."""
     d = model.disc
     faces = np.unique(d.e_face[np.any(model.tau > 0, axis=1)])
     if not faces.size:
@@ -98,7 +100,7 @@ def _final_gather(d, settings):
         return False, "every patch is a grid on one face: the indirect light is interpolated between elements"
     return True, (f"{int(multi.sum()):,} of {len(d.p_area):,} patches are clusters of small faces ({share:.0%} of the "
                   f"area): the indirect light at each output point is gathered from the elements it sees "
-                  f"({R} x {R} hemi-cube, {3 * R * R} rays per point)")
+                  f"({len(gather._directions(R)[1])} rays per point)")
 
 
 def analyze_model(model, settings):

@@ -18,21 +18,20 @@ factors between every element and patch, only when it does not: a convex room). 
 which gather their reflected light from every patch with exact factors: a numpy call per patch and
 pass, and shadow rays per child and patch in front of it. Its two constants are measured on two
 scenes, not fitted (the study's rows with contact refinement are all one scene's, where the two
-terms cannot be told apart): the Cornell box at draft (366 patches, 832 children, 0.65 s) and the
-furnished interior (1678, 6752, 6.1 s). Refinement by the light's spread (settings.refine) is not
+terms cannot be told apart): the Cornell box at draft and the furnished interior (docs/accuracy.md,
+'Accuracy against time'). Refinement by the light's spread (settings.refine) is not
 modelled: where it flags is known only after convergence."""
 from dataclasses import fields
 
 import numpy as np
 
 # preset -> (Cornell point nRMS vs reference, Cornell solve + evaluation seconds): the preset rows of
-# benchmarks/accuracy_vs_time.py, 2026-12-18 at commit 3aadbca (element near field; contact
-# refinement and tolerance 2e-3 at draft), against the reference remade at 15:54 that day
+# benchmarks/results/accuracy_vs_time.md (benchmarks/accuracy_vs_time.py)
 MEASURED = {"draft": (0.0172, 2.54), "medium": (0.0067, 6.44), "high": (0.0035, 37.1)}
 
 # benchmarks/fit_estimate.py on benchmarks/results/accuracy_vs_time.csv
 # (benchmarks/results/estimate_fit.md: 31 Cornell rows, worst factor 1.60; 43 solve times, worst 1.70;
-# without the contact-refinement term it was 2.02, draft's time underestimated by 1.8x)
+# the contact-refinement term's part: docs/accuracy.md)
 ERROR_COEFFICIENTS = (0.007093, 4.995, 0.5961, 0.0004112)          # a^2, b^2, c^2, d
 ERROR_FIT_FACTOR = 1.60       # the fit's worst measured/predicted ratio over its rows
 TIME_COEFFICIENTS = (0.001524, 1.225e-06, 8.417e-07, 9.316e-07)   # t_patch, t_pixel, t_direct, t_pair (s)
@@ -127,6 +126,6 @@ def seconds(patches, settings, elements=None, emitter_patches=1, occluded=True, 
 
 def evaluation_seconds(points, settings, gathers):
     """Estimated time (s) of Result.evaluate at `points` output points (corners, texels): the burial
-    probes and direct light's rays at each, and where the plan gathers (gathers), a hemi-cube's."""
-    rays = 6 + (3 * settings.gather_resolution ** 2 if gathers else 0)
+    probes and direct light's rays at each, and where the plan gathers (gathers), its 2 R^2 rays."""
+    rays = 6 + (2 * settings.gather_resolution ** 2 if gathers else 0)
     return points * rays * POINT_RAY_SECONDS

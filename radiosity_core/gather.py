@@ -1,5 +1,6 @@
-"""Final gather: the indirect light at an output point (a corner, a texel) gathered over a coarse
-hemi-cube from the radiances of the elements it sees, instead of interpolated between elements.
+"""Final gather: the indirect light at an output point (a corner, a texel) gathered along a fixed
+set of directions from the radiances of the elements it sees, instead of interpolated between
+elements.
 
 Where patches are clusters of small faces (a tessellated or detailed scene), shot light reaches an
 element as the few hemi-cube pixels of each shooter that fell on it: right on average over many
@@ -13,10 +14,10 @@ where a ray crosses a silhouette. A ray that passes a window pane goes on, weigh
 transmittance; an escaping ray sees the sky."""
 import numpy as np
 
-from . import hemicube, lights
+from . import lights
 
-# turned off the table's axes and diagonals, as the sky's hemi-cubes are: no ray runs along a seam
-# where two faces' element grids meet without shared vertices
+# the directions turned about the normal by this angle: no ray runs along a frame axis, where two
+# faces' element grids meet without shared vertices
 TURN = 0.3819660112501051
 BATCH_RAYS = 2_000_000
 # receivers at one point share its gather when their normals lie within this of the point's normal:
@@ -26,10 +27,24 @@ SHARE_ANGLE = np.radians(12.0)
 
 
 def _directions(resolution):
-    d, w, _ = hemicube.table(resolution)
-    c, s = np.cos(TURN), np.sin(TURN)
-    d = np.stack([c * d[:, 0] - s * d[:, 1], s * d[:, 0] + c * d[:, 1], d[:, 2]], axis=1)
-    return d, w
+    """About 2 R^2 directions over the hemisphere about +z (R = resolution) and their cosine-weighted
+    shares (summing to 1): rings of equal elevation steps (1.25 R of them), each with azimuths in
+    proportion to its share, so that every ray carries about the same weight. A hemi-cube's 3 R^2
+    pixels carry unequal weights (those near its horizon little), worth about 2 R^2 equal ones;
+    equal elevation steps keep the grazing directions resolved, where an equal-area grid on the disc
+    (a concentric map) puts 4/k of the weight at one elevation and reads a floor's edge as floor."""
+    n_r = max(2, int(round(1.25 * resolution)))
+    edges = np.sin(np.linspace(0.0, np.pi / 2, n_r + 1)) ** 2     # sin^2 of the rings' edges
+    share = np.diff(edges)
+    n = np.maximum(1, np.round(2 * resolution ** 2 * share).astype(int))
+    d, w = [], []
+    for i in range(n_r):
+        sin_t = np.sqrt((edges[i] + edges[i + 1]) / 2)              # the ring's cosine-weighted middle
+        # alternate rings offset by half an azimuth step
+        phi = 2 * np.pi * (np.arange(n[i]) + 0.5 * (i % 2)) / n[i] + TURN
+        d.append(np.stack([sin_t * np.cos(phi), sin_t * np.sin(phi), np.full(n[i], np.sqrt(1 - sin_t ** 2))], axis=1))
+        w.append(np.full(n[i], share[i] / n[i]))
+    return np.concatenate(d), np.concatenate(w)
 
 
 def _frames(N):

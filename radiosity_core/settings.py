@@ -44,7 +44,7 @@ class Settings:
     sky_resolution: int = 16             # hemi-cube pixels across for each element's view of the sky
                                          # (8 left the floor under a skylight 20 % dark: too few
                                          # pixels fall in a small window)
-    gather_resolution: int = 12          # hemi-cube pixels across for the final gather of indirect light
+    gather_resolution: int = 12          # R: the final gather of indirect light casts about 2 R^2 rays
                                          # at each output point (gather.py); 0: interpolate it between
                                          # elements instead
     contact_max_faces: int = 20_000      # cut faces along contact lines up to this many faces
