@@ -186,7 +186,7 @@ class BakeJob:
         if self.writes_attributes:
             self.final_seconds = rc.estimate.evaluation_seconds(self.writer.evaluations, self.settings, self._gathers)
         if getattr(self, "_lightmap_texels", 0):
-            # each texel is evaluated at least once (where the plan gathers, a hemi-cube's rays)
+            # each texel is evaluated at least once (where the plan gathers, the final gather's rays)
             self.lightmap_seconds = self._lightmap_base + rc.estimate.evaluation_seconds(
                 self._lightmap_texels, self.settings, self._gathers)
         # the whole bake's estimate: the setup already spent, then the solve from the counts the
