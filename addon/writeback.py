@@ -4,7 +4,7 @@ Only ever creates, rewrites and removes attributes it made itself, and leaves th
 colour attributes as they were (a mesh without colour attributes gets Radiosity as both: Blender
 makes its first colour attribute active). What it made is recorded on the mesh (a custom property),
 together with the active and default colour attribute it found, so that Clear removes exactly that
-and restores the rest (bakes before this rule made Radiosity active).
+and restores the rest.
 """
 import bpy
 import numpy as np

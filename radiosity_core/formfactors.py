@@ -35,14 +35,14 @@ def per_band(F):
 
 
 def band_sum(a):
-    """Column sums of a (n, bands) array: numpy's sum(axis=0) over a few columns runs 5-15x slower
-    than summing each column, and it ran once per shot over every element."""
+    """Column sums of a (n, bands) array: numpy's sum(axis=0) over a few columns runs several times
+    slower than summing each column (docs/accuracy.md), and the solver sums every element's flux."""
     return np.array([a[:, c].sum() for c in range(a.shape[1])])
 
 
 def _rng(seed):
     """np.random.default_rng(seed): the same generator and stream, built directly (default_rng's
-    argument handling cost more than the generator, once per row)."""
+    argument handling costs more than the generator, once per row)."""
     return np.random.Generator(np.random.PCG64(seed))
 
 
@@ -218,7 +218,7 @@ class FormFactors:
                 if panes:
                     F_through = np.zeros((len(points), 3))
                 # receivers in slices: an emitter's row shoots every visible receiver x its shadow
-                # samples, which at once took ~2.5 KB per element
+                # samples, which at once would take ~2.5 KB per element
                 step = max(1, SHADOW_RAYS_PER_SLICE // len(S))
                 for a in range(0, vis_idx.size, step):
                     rays += self._shadow_visibility(F, F_through, vis_idx[a:a + step], S, points, normals, offsets)

@@ -13,9 +13,7 @@ Where the light bends, the mean would flatten it: at a contact line, and at the 
 continues its element's linear profile (benchmarks/results/error_map.md: that strip holds half the
 point error). At a surface's border only in patches of at most BORDER_MAX_M x BORDER_MAX_M
 elements: smaller elements get less than a hemi-cube pixel per shot, and extrapolating doubles that
-noise at the border, more than the flattening it removes (measured: Cornell box patch 1/12, one element
-per patch, point nRMS 1.26 -> 1.06 %, two 0.56 -> 0.52 %, draft 2.53 -> 2.40 %, the interior at draft
-3.43 -> 3.16 %; with 3 x 3, medium 0.828 -> 0.837 % and the interior's medium 1.35 -> 1.40 %)."""
+noise at the border, more than the flattening it removes (benchmarks/results/error_map.md)."""
 import numpy as np
 
 from .contact import on_segment
@@ -118,8 +116,8 @@ class CornerValues:
     def _conforming(self, edges, mean, ce, ck, prv, hanging, area, passes=8):
         """Where a refined patch meets a coarser one, every other fine corner hangs inside a coarse
         element's edge (a T-vertex): it takes the value that edge interpolates there, and so do the
-        other corners at that point, so that the reconstruction has no seam (it jumped by up to 11 %
-        beside a refined patch). Only across edges at least 4/3 as long (refinement halves): two
+        other corners at that point, so that the reconstruction has no seam there (docs/method.md,
+        'Between element centres'). Only across edges at least 4/3 as long (refinement halves): two
         grids of similar size meeting along a cut hang on each other, without a coarse side to
         follow, and keep their means. A coarse corner can hang itself on a coarser edge: passes
         repeat until nothing changes (each follows a strictly coarser edge, so it ends)."""
@@ -235,9 +233,8 @@ def _contact_sides(d, ce, corner):
     for the side of line l its element lies on, 0 for an empty slot; (n, LINE_SLOTS)), and whether
     it lies on a line at all. Alongside: the element's centroid projects inside the segment. At a
     line's end the elements beyond it (around a box's corner on the floor) are on neither side, so
-    they share the corner with both: the floor is one surface around the corner (the corners there
-    were apart: a step of up to 3.3 % of the floor's radiance in the indirect light along the cut's
-    run-on within 10 cm of a box's corner at draft)."""
+    they share the corner with both: the floor is one surface around the corner, with no step along
+    the cut's run-on (docs/method.md, 'Between element centres')."""
     slots = np.zeros((len(ce), LINE_SLOTS), np.int64)
     on_line = np.zeros(len(ce), bool)
     lines = getattr(d, "contact_lines", None)

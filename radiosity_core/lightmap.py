@@ -353,9 +353,9 @@ def iter_bake(result, uw, vertices, faces=None, side=+1, quantity="radiance", sa
         # Where the result gathers the indirect light at each point, the footprint samples interpolate
         # it between elements and take on the difference the gather made at their texel's centre:
         # the direct light (exact at every sample) is what they are for, and a gather at each of a
-        # texel's samples cost 8 times its centre's rays. (The ring texels around a chart gather
+        # texel's samples would cost 8 times its centre's rays. (The ring texels around a chart gather
         # themselves: on a chart's border a room's corner bends the indirect light within a texel,
-        # and carrying the next centre's difference there read 5 % RMS off on the tessellated room.)
+        # where the next centre's difference does not carry over: docs/scale.md, 'The final gather'.)
         carry = carry and bool(getattr(result, "gathers", False)) and redo.size > 0
         if carry:
             vi, _ = yield from ev.chunks(tri[redo], bary[redo], (0.5, 0.55), gather=False)

@@ -9,7 +9,7 @@ import numpy as np
 from . import hemicube
 
 SKY_TURN = 0.2   # rad (11.5 deg): window edges along the axes then cross pixel rows at a generic angle, so
-                 # their partly covered pixels do not all err alike (medium scatter 7.9 % at 0.075 rad, 2.4 % here)
+                 # their partly covered pixels do not all err alike (docs/method.md, 'Known limits')
 
 
 def _smoothstep(x):
@@ -83,7 +83,7 @@ def sky_open_fraction(model, points, normals, offsets, resolution=None, total=No
     d, w, _ = hemicube.table(R)
     # the table's azimuths include the axes and diagonals, and element centres lie on the axes and
     # diagonals of their grids: turned, no ray runs exactly along a seam where two faces' element
-    # grids meet without shared vertices (sky slipped through such cracks into a closed room)
+    # grids meet without shared vertices (sky would slip through such cracks into a closed room)
     c, s_ = np.cos(SKY_TURN), np.sin(SKY_TURN)
     d = np.stack([c * d[:, 0] - s_ * d[:, 1], s_ * d[:, 0] + c * d[:, 1], d[:, 2]], axis=1)
     K = len(d)

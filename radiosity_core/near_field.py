@@ -3,8 +3,8 @@ unsent flux, instead of the patch's mean spread over it.
 
 Patches shoot and elements receive (Cohen et al. 1986), so a patch's light leaves it uniformly. Far
 away that is what one sees; close by it is not: a shelf's underside beside a wall sees the wall's top,
-darkened by the shelf's shadow, not the mean of a wall patch whose lower part is lit (the underside
-read 19 % bright at the wall at 'draft', 11 % with this). For the receivers a row already gives exact
+darkened by the shelf's shadow, not the mean of a wall patch whose lower part is lit (docs/method.md,
+'Near receivers see a patch's elements'). For the receivers a row already gives exact
 factors (those within `near_field` patch sizes), each factor is split over the patch's elements in
 proportion to the receiver's view of each (the point-to-point kernel, or Lambert's exact factor for an
 element within two of its sizes), with the patch's visibility. When the elements send phi_e:
@@ -34,7 +34,8 @@ MAX_PAIRS = 1 << 15    # receiver x element pairs one patch resolves: bounds a r
 
 def member(a, b):
     """np.isin(a, b) by binary search in sorted b: rows test a few hundred near receivers
-    against thousands of hits, where isin's sort of both was a good part of building a row."""
+    against thousands of hits, where sorting both (as isin does) would be a good part of building a
+    row."""
     if not len(a) or not len(b):
         return np.zeros(len(a), bool)
     b = np.sort(b)

@@ -11,10 +11,10 @@ patches still flagged, so the finest elements gather where the light changes fas
 
 Contact lines (contact.py) are flagged by geometry, in settings.contact_refine passes whatever
 `refine` is: the corner spread cannot see them. A shelf hides the ceiling from the wall under it
-within a few centimetres (converged, the wall falls from 0.55 to 0.49 of its surroundings over the
-last 10 cm), and draft's 0.4 m element continues a straight profile through its own mean and its
-inner corners, which is self-consistent and 10 % too bright at the line; refined once, 4 %
-(tests/core/hard_cases/test_02_contact.py).
+within a few centimetres, and draft's 0.4 m element continues a straight profile through its own
+mean and its inner corners, which is self-consistent but too bright at the line; one pass of
+refinement removes most of that (docs/method.md, 'Contact lines';
+tests/core/hard_cases/test_02_contact.py).
 
 Patches, their rows and every flux already shot stay as they are (nothing restarts). Each pass gives
 the children of a refined element:
@@ -45,8 +45,8 @@ SKY_RAYS_PER_STEP = 2 ** 18   # sky rays one step of re-evaluating the children'
 THREAD_POLL = 0.02       # seconds a step waits at a time for the finer model's setup
 # shares of a pass's time, for its progress: the finer model, then the gather (the rest: lights)
 MODEL_SHARE, GATHER_SHARE = 0.1, 0.8
-# shooters x children up to which every shooter's light is gathered at the children exactly (about
-# 10 s of shadow rays at draft); beyond, the near shooters' only
+# shooters x children up to which every shooter's light is gathered at the children exactly (it
+# bounds the gather's shadow rays); beyond, the near shooters' only (docs/scale.md)
 EXACT_GATHER_PAIRS = 8_000_000
 
 
@@ -229,9 +229,7 @@ def _iter_refine_once(solver, scene, backend, by_light=True, at_contacts=False, 
         w_dir[kids] = (yield from _iter_emitter_weights(solver, m1, ff1, kids)) * area1[kids, None]
         # the children's reflected light gathered anew with exact factors: the parent's share came
         # from hemi-cube pixel counts, and the finer the element the more of a coin toss that is
-        # (Cornell box, 1/12 patches refined at 0.02: point nRMS 0.63 % with it, 0.75 % when the
-        # parent's share was split by the strongest shooters' exact factors; a uniform mesh of as
-        # many elements 0.71 %)
+        # (docs/method.md, 'Contact lines')
         gathered = yield from _iter_gathered_irradiance(solver, m1, ff1, kids, parent, rest0, shot_elements,
                                                         lambda f: overall(MODEL_SHARE + GATHER_SHARE * f))
         w_ind[kids] = gathered * area1[kids, None]

@@ -114,8 +114,8 @@ class Solver:
         # direct light: re-evaluated at every point (exact rows with penumbra rays), or, in scenes
         # too big for that, received by elements through exact rows with few shadow rays and
         # interpolated like the indirect light; only beyond that too, shot with the hemi-cube,
-        # whose pixel counts are a coin toss for elements smaller than a pixel's footprint (Cornell
-        # box at medium, direct light in elements: point nRMS 12.5 % by hemi-cube, 2.3 % by exact rows)
+        # whose pixel counts are a coin toss for elements smaller than a pixel's footprint
+        # (docs/method.md, 'Direct light is exact at the receiver')
         self.exact_direct = pairs <= s.direct_pair_budget
         self.exact_emitter_rows = pairs <= s.element_direct_budget
         if not self.exact_direct:
@@ -189,8 +189,8 @@ class Solver:
         row = self._row(j, all_exact, coarse, penumbra=direct)
         nb, n = self.bands, len(row.ids)
         # band-major (bands, n) arrays and flat indices into the (elements, bands) state: numpy runs
-        # an (n, 3) x (3,) broadcast or a 2-D fancy index about 10x slower than the same work on
-        # long rows, and this runs once per shot
+        # an (n, 3) x (3,) broadcast or a 2-D fancy index several times slower than the same work on
+        # long rows (docs/accuracy.md), and this runs once per shot
         fl = _flat_index(row.ids, nb)
         F = row.F.astype(np.float64)
         inc = flux[:, None] * F[None, :] if F.ndim == 1 else np.ascontiguousarray((F * flux[None, :]).T)
@@ -238,7 +238,7 @@ class Solver:
 
     def _surely_above(self, tolerance):
         """True when the residual is clearly above `tolerance`, judged from the patches' unsent flux
-        (what shooting keeps, O(patches)) instead of the elements' (O(elements), which per shot was
+        (what shooting keeps, O(patches)) instead of the elements' (O(elements), which per shot would be
         most of a large scene's shooting). The two sums differ only by rounding, hence the margin;
         refinement redistributes the elements' unsent flux without the patches', so it is not
         trusted from then on, nor while emitters still wait."""
@@ -250,9 +250,8 @@ class Solver:
     def residual(self):
         """Unsent flux relative to the light still in the scene (absorbed, or waiting to be shot), not
         to all that entered: light that escaped brightens nothing. Under a sky much of what enters
-        falls on the outside of a room and goes back up; measured against all of it, the dim inside
-        stopped early (a skylight room's inside floor 15 % dark at draft, 1.4 % at medium; now 7 % and
-        0.7 %, tests/core/test_stopping.py)."""
+        falls on the outside of a room and goes back up; measured against all of it, a sky-lit room's dim
+        inside would stop early (docs/method.md, 'Known limits'; tests/core/test_stopping.py)."""
         e = float(self.emitted.sum() - self.escaped.sum())
         return float(self.unsent_flux().sum() / e) if e > 0 else 0.0
 
@@ -305,7 +304,7 @@ class Solver:
     def _pick(self):
         p = self.p_unsent
         power = p[:, 0].copy()
-        for c in range(1, p.shape[1]):   # as p.sum(axis=1), the same rounding, 5x faster
+        for c in range(1, p.shape[1]):   # as p.sum(axis=1), the same rounding, faster (docs/accuracy.md)
             power += p[:, c]
         top = power.max()
         # patches equal by symmetry differ only by rounding, which depends on the number of bands

@@ -57,7 +57,8 @@ class RayCaster:
     def intersect(self, origins, dirs, tmax=None, any_hit=False):
         """Nearest hit per ray: (triangle index or -1, distance). dirs need not be unit.
         any_hit: only whether something is hit (triangle 0 for any hit, distance inf): Embree's
-        occlusion query, which stops at the first hit it meets (2.5-3x the rays per second)."""
+        occlusion query, which stops at the first hit it meets (several times the rays per second:
+        docs/accuracy.md)."""
         n = len(origins)
         tri = np.empty(n, np.int64)
         dist = np.empty(n, np.float64)
