@@ -15,7 +15,7 @@ import threading
 import time
 SECONDS_PER_OBJECT = 0.25
 SECONDS_PER_TEXEL = 6e-6
-# the plan's pace (radiosity_core.plan_estimate), for the progress bar only: about 1.4e-5 s per core
+# the plan's pace (radiosity_core.plan_estimate), for the progress bar only: about 1.5e-5 s per core
 # face on a 2-core machine
 PLAN_SECONDS_PER_FACE = 1.5e-5
 READ_SHARE = 0.25     # the progress bar's share of reading the scene; the plan has the rest

@@ -42,8 +42,8 @@ class Settings:
                                          # factors to every element (shadow_samples rays each), the
                                          # direct light then interpolated from elements; beyond, hemi-cube
     sky_resolution: int = 16             # hemi-cube pixels across for each element's view of the sky
-                                         # (8 left the floor under a skylight 20 % dark: too few
-                                         # pixels fall in a small window)
+                                         # (fewer let too few pixels fall in a small window: the floor
+                                         # under a skylight reads dark)
     gather_resolution: int = 12          # R: the final gather of indirect light casts about 2 R^2 rays
                                          # at each output point (gather.py); 0: interpolate it between
                                          # elements instead
@@ -56,7 +56,7 @@ class Settings:
                                          # convergence, whatever `refine` is (0 = off): there the light
                                          # bends within centimetres, which a linear profile across a
                                          # coarse element cannot follow (refine.py; on at draft only:
-                                         # medium's elements follow it, and it costs 1.45x there)
+                                         # medium's elements follow it, docs/method.md)
     accelerate: bool = True              # extrapolate the geometric tail once it is regular (rho near 1)
     force: frozenset = field(default_factory=frozenset)  # effects forced on (see analysis.py)
 
@@ -98,8 +98,7 @@ class Settings:
 
 PRESETS = {
     # draft: coarse elements, few rays; its tolerance is medium's order, since rows are cached and
-    # reshooting costs no rays (Cornell box: 1e-2 -> 2e-3 took point nRMS 2.09 -> 1.72 % in the same
-    # 2.3 s; the furnished interior 2.93 -> 2.54 % for 1.2x the time)
+    # reshooting costs no rays (docs/accuracy.md, 'Accuracy against time')
     "draft": dict(patch_fraction=1 / 5, elements_per_patch=2, hemicube_resolution=32,
                   tolerance=2e-3, shadow_samples=4, direct_shadow_samples=16, sky_resolution=12,
                   contact_refine=1, max_patches=2_000, gather_resolution=8),
