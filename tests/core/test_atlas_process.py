@@ -41,7 +41,8 @@ def test_a_killed_child_is_replaced_and_gives_the_same_uvs(block, monkeypatch, r
             p = start()
             if not crashed:
                 os.kill(p.pid, signal.SIGSEGV)
-                crashed.append(p.wait())
+                p.wait()
+                crashed.append(p)
             return p
         monkeypatch.setattr(atlas_process, "_start", start_and_crash)
     before = len(atlas_process.lost)
@@ -50,7 +51,9 @@ def test_a_killed_child_is_replaced_and_gives_the_same_uvs(block, monkeypatch, r
     again = block()
     assert ours(before, child) == [(child.pid, -signal.SIGKILL)], "the killed child is counted once"
     if replacement_crashes:
-        assert crashed == [-signal.SIGSEGV] and len(atlas_process.lost) - before == 2
+        # the replacement we crashed is counted once too (counted by pid: a loss of xatlas' own
+        # during the test is none of ours)
+        assert len(crashed) == 1 and ours(before, crashed[0]) == [(crashed[0].pid, -signal.SIGSEGV)]
     assert atlas_process._process.pid != child.pid
     assert np.array_equal(first.uv, again.uv) and first.size == again.size
 
