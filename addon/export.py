@@ -118,7 +118,8 @@ def export_gltf(scene_or_objects, path, encoding="rgbm", rgbm_range=DEFAULT_RANG
 
     # Blender's exporter, on exactly these objects, without the previews
     view_layer = bpy.context.view_layer
-    selected = [ob for ob in view_layer.objects if ob.select_get()]
+    # a base of an object removed since the last update (a re-bake's old baked copies) reads as None
+    selected = [ob for ob in view_layer.objects if ob is not None and ob.select_get()]
     active = view_layer.objects.active
     hidden = hide_previews(objects)
     try:

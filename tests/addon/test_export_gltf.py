@@ -214,3 +214,22 @@ def test_export_operator(baked, tmp_path):
     assert all("bufferView" in g["images"][g["textures"][x["texture"]]["source"]] for x in notes)
     with pytest.raises(RuntimeError, match=r"glTF export failed: .*bad\.txt: a glTF file ends in \.gltf or \.glb"):
         bpy.ops.radiosity.export_gltf(filepath=str(tmp_path / "bad.txt"))     # reported as an error, no traceback
+
+
+def test_export_after_a_second_bake_with_baked_copies(build, tmp_path):
+    """A second bake removes the first one's baked copies, which leaves the view layer a stale base
+    until Blender next updates it: a script that bakes again and exports must still get its file."""
+    from addon import bake
+    build.light("Sun", "SUN", energy=2.0)
+    build.grid("Floor", 4.0, 2, material=build.material("Grey"))
+    font = bpy.data.curves.new("Sign", "FONT")
+    font.body = "Hi"
+    bpy.context.scene.collection.objects.link(bpy.data.objects.new("Sign", font))
+    for i in range(2):
+        bake.run_bake(bpy.context.scene, quality="draft", target="LIGHTMAP", lightmap_dir=str(tmp_path / f"maps{i}"),
+                      texel_density=8.0)
+    path = tmp_path / "scene.gltf"
+    out = export.export_gltf(bpy.context.scene, str(path))
+    assert out["without_lightmap"] == []
+    g = json.load(open(path))
+    assert sorted(n["name"] for n in g["nodes"] if "mesh" in n) == ["Floor", "Sign (baked)"]
