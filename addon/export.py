@@ -35,7 +35,12 @@ DEFAULT_RANGE = 8.0
 
 def _objects(scene_or_objects):
     if isinstance(scene_or_objects, bpy.types.Scene):
-        return [ob for ob in scene_or_objects.objects if ob.type == "MESH"]
+        # what a render of the view layer shows: not an instanced collection's source outside the view
+        # layer (it cannot be selected for the exporter), nor an original a baked copy stands in for
+        bpy.context.view_layer.update()   # objects a bake just made or removed are known to it after this
+        layer = bpy.context.view_layer.objects
+        return [ob for ob in scene_or_objects.objects
+                if ob.type == "MESH" and not ob.hide_render and ob.name in layer]
     return [ob for ob in scene_or_objects if ob.type == "MESH"]
 
 
@@ -312,9 +317,9 @@ class RADIOSITY_OT_export_gltf(bpy.types.Operator):
         return {"RUNNING_MODAL"}
 
     def execute(self, context):
-        objects = context.selected_objects if self.selected_only else context.scene.objects
+        objects = list(context.selected_objects) if self.selected_only else context.scene
         try:
-            out = export_gltf(list(objects), self.filepath, encoding=self.encoding, rgbm_range=self.rgbm_range)
+            out = export_gltf(objects, self.filepath, encoding=self.encoding, rgbm_range=self.rgbm_range)
         except (rc.RadiosityError, OSError) as e:
             self.report({"ERROR"}, f"glTF export failed: {e}")
             return {"CANCELLED"}

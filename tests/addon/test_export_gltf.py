@@ -233,3 +233,32 @@ def test_export_after_a_second_bake_with_baked_copies(build, tmp_path):
     assert out["without_lightmap"] == []
     g = json.load(open(path))
     assert sorted(n["name"] for n in g["nodes"] if "mesh" in n) == ["Floor", "Sign (baked)"]
+
+
+def test_the_scene_exports_what_a_render_shows(build, tmp_path):
+    """Exporting the scene takes what its render shows: the baked copies, not the originals they
+    stand for, nor an instanced collection's source kept out of the view layer (Blender cannot
+    select it for the exporter)."""
+    from addon import bake
+    build.light("Sun", "SUN", energy=2.0)
+    build.grid("Floor", 6.0, 2, material=build.material("Grey"))
+    sofa = build.cube("Sofa", (2.0, 0.0, 0.3), 0.3)
+    sofa.modifiers.new("Sub", "SUBSURF").levels = 1
+    col = bpy.data.collections.new("ChairSet")
+    bpy.context.scene.collection.children.link(col)
+    chair = build.cube("Chair", (0, 0, 0.25), 0.25)
+    bpy.context.scene.collection.objects.unlink(chair)
+    col.objects.link(chair)
+    bpy.context.view_layer.layer_collection.children["ChairSet"].exclude = True
+    place = bpy.data.objects.new("Place", None)
+    place.instance_type, place.instance_collection = "COLLECTION", col
+    place.location = (-2.0, 0.0, 0.0)
+    bpy.context.scene.collection.objects.link(place)
+    bake.run_bake(bpy.context.scene, quality="draft", target="LIGHTMAP", lightmap_dir=str(tmp_path / "maps"),
+                  texel_density=8.0)
+    want = ["Chair.0 (baked)", "Floor", "Sofa (baked)"]
+    out = export.export_gltf(bpy.context.scene, str(tmp_path / "a.gltf"))
+    assert out["without_lightmap"] == []
+    assert sorted(n["name"] for n in json.load(open(tmp_path / "a.gltf"))["nodes"] if "mesh" in n) == want
+    assert bpy.ops.radiosity.export_gltf(filepath=str(tmp_path / "b.gltf")) == {"FINISHED"}
+    assert sorted(n["name"] for n in json.load(open(tmp_path / "b.gltf"))["nodes"] if "mesh" in n) == want
