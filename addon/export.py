@@ -26,7 +26,7 @@ import struct
 
 import bpy
 
-from . import lightmap_bake as lmb, rc
+from . import lightmap_bake as lmb, rc, visibility
 
 ENCODINGS = ("rgbm", "exr")
 EXTRAS_KEY = "radiosity_lightmap"
@@ -128,22 +128,26 @@ def export_gltf(scene_or_objects, path, encoding="rgbm", rgbm_range=DEFAULT_RANG
     active = view_layer.objects.active
     hidden = hide_previews(objects)
     try:
-        for ob in selected:
-            ob.select_set(False)
-        for ob in objects:
-            ob.select_set(True)
-        options = dict(export_format="GLB" if glb else "GLTF_SEPARATE", use_selection=True,
-                       export_texcoords=True, export_normals=True)
-        options.update(gltf_options)
-        try:
-            done = bpy.ops.export_scene.gltf(filepath=path, **options)
-        except RuntimeError as e:
-            raise rc.RadiosityError(f"the glTF exporter failed: {e}") from None
-        if "FINISHED" not in done:
-            raise rc.RadiosityError("the glTF exporter did not finish")
+        # objects hidden in the viewport but rendered were baked: shown for the exporter (which
+        # exports only what it can select), as the bake shows them, and hidden again after
+        with visibility.render_view(bpy.context.scene, view_layer, bpy.context.evaluated_depsgraph_get()):
+            for ob in selected:
+                ob.select_set(False)
+            for ob in objects:
+                ob.select_set(True)
+            options = dict(export_format="GLB" if glb else "GLTF_SEPARATE", use_selection=True,
+                           export_texcoords=True, export_normals=True)
+            options.update(gltf_options)
+            try:
+                done = bpy.ops.export_scene.gltf(filepath=path, **options)
+            except RuntimeError as e:
+                raise rc.RadiosityError(f"the glTF exporter failed: {e}") from None
+            finally:
+                for ob in objects:
+                    ob.select_set(False)
+            if "FINISHED" not in done:
+                raise rc.RadiosityError("the glTF exporter did not finish")
     finally:
-        for ob in objects:
-            ob.select_set(False)
         for ob in selected:
             if ob.name in view_layer.objects:
                 ob.select_set(True)

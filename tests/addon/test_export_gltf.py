@@ -262,3 +262,27 @@ def test_the_scene_exports_what_a_render_shows(build, tmp_path):
     assert sorted(n["name"] for n in json.load(open(tmp_path / "a.gltf"))["nodes"] if "mesh" in n) == want
     assert bpy.ops.radiosity.export_gltf(filepath=str(tmp_path / "b.gltf")) == {"FINISHED"}
     assert sorted(n["name"] for n in json.load(open(tmp_path / "b.gltf"))["nodes"] if "mesh" in n) == want
+
+
+def test_objects_hidden_in_the_viewport_but_rendered_are_exported(build, tmp_path):
+    """An object hidden in the viewport (eye or monitor icon) but enabled for renders is baked, so
+    the export carries it with its lightmap; it is hidden again afterwards."""
+    from addon import bake
+    build.light("Sun", "SUN", energy=2.0)
+    build.grid("Floor", 6.0, 2, material=build.material("Grey"))
+    eye = build.cube("Eye", (1.5, 0.0, 0.3), 0.3)
+    monitor = build.cube("Monitor", (-1.5, 0.0, 0.3), 0.3)
+    eye.hide_set(True)
+    monitor.hide_viewport = True
+    bake.run_bake(bpy.context.scene, quality="draft", target="LIGHTMAP", lightmap_dir=str(tmp_path / "maps"),
+                  texel_density=8.0)
+    out = export.export_gltf(bpy.context.scene, str(tmp_path / "a.gltf"))
+    assert out["without_lightmap"] == []
+    g = json.load(open(tmp_path / "a.gltf"))
+    nodes = {n["name"]: n for n in g["nodes"] if "mesh" in n}
+    assert sorted(nodes) == ["Eye", "Floor", "Monitor"]
+    for name in ("Eye", "Monitor"):     # each with the lightmap's UV on TEXCOORD_1
+        prims = g["meshes"][nodes[name]["mesh"]]["primitives"]
+        assert all("TEXCOORD_1" in p["attributes"] for p in prims), name
+    assert eye.hide_get() and monitor.hide_viewport
+    assert not eye.select_get() and not monitor.select_get()
