@@ -121,3 +121,35 @@ def test_a_white_texture_bakes_as_a_white_material(build, tmp_path):
     textured = {n: _pixels(bpy.data.images[r["image"]]) for n, r in recs.items()}
     np.testing.assert_allclose(textured["Rug"], plain["Rug"], rtol=1e-4, atol=1e-6)
     np.testing.assert_array_equal(textured["Wall"], plain["Wall"])
+
+
+def _texels_at(ob, rec, n=4000):
+    """(UV on 'UVMap', the lightmap texel under each of n random points of the mesh)."""
+    lm = _pixels(bpy.data.images[rec["image"]])
+    H, W = lm.shape[:2]
+    uv, luv = _points_on(ob, n)
+    return uv, lm[np.clip((luv[:, 1] * H).astype(int), 0, H - 1), np.clip((luv[:, 0] * W).astype(int), 0, W - 1)]
+
+
+def test_radiance_over_irradiance_is_the_texture_in_uneven_light(build, tmp_path):
+    """Under a lamp near one corner and beside a wall the light arriving varies several times over
+    the rug; the radiance lightmap over the irradiance lightmap is the texture's albedo / pi."""
+    build.light("Bulb", "POINT", location=(0.8, 0.8, 0.6), energy=40.0)
+    build.mesh("Wall", [(-1, 1.2, 0), (1, 1.2, 0), (1, 1.2, 1.5), (-1, 1.2, 1.5)], [(0, 1, 2, 3)],
+               [build.material("Wall", base=(0.7, 0.7, 0.7))])
+    image, rgb = _checker()
+    rug = _rug(build, _image_material(build, "Rug", image))
+    uv, radiance = _texels_at(rug, _bake(tmp_path, "rad")["Rug"])
+    uv2, irradiance = _texels_at(rug, _bake(tmp_path, "irr", lightmap_content="irradiance")["Rug"])
+    assert np.array_equal(uv, uv2)
+    albedo = rgb[np.clip((uv[:, 1] * N_TEXELS).astype(int), 0, N_TEXELS - 1),
+                 np.clip((uv[:, 0] * N_TEXELS).astype(int), 0, N_TEXELS - 1)]
+    f = uv * N_TEXELS
+    inside = np.all(np.abs(f - np.round(f)) > 1.5 * N_TEXELS / (SIZE * DENSITY), axis=1)
+    E = irradiance[inside].mean(axis=1)
+    assert inside.sum() > 1000 and E.min() > 0
+    assert np.percentile(E, 95) > 3 * np.percentile(E, 5), "the light is not uneven over the rug"
+    ratio = np.pi * radiance[inside] / irradiance[inside]
+    r = np.corrcoef(ratio.mean(axis=1), albedo[inside].mean(axis=1))[0, 1]
+    assert r > 0.9, f"radiance / irradiance correlates {r:.3f} with the texture"
+    np.testing.assert_allclose(ratio, albedo[inside], rtol=0.05)
