@@ -26,8 +26,8 @@ def test_the_gather_sees_the_sun_shadow_on_the_floor_where_it_falls():
     point = np.array([[6.1, 5.0, 1.0]])
     E = r.evaluate(point, [plate], quantity="irradiance")[0][0, 0]
     # the floor's sunlit radiance (rho E_sun / pi, the sun's own shadow rays) integrated over a fine
-    # grid as the point sees it; the floor's own light from the roof's underside is left out, a few
-    # per cent more
+    # grid as the point sees it; the floor's own light from the roof's underside is left out: gathers
+    # of thousands of rays read 1.055 x this, and the sun interpolated from the elements read 1.106
     m = r._model
     g = (np.arange(400) + 0.5) / 40
     X, Y = np.meshgrid(g, g)
@@ -40,4 +40,4 @@ def test_the_gather_sees_the_sun_shadow_on_the_floor_where_it_falls():
     cos = point[0, 2] / np.sqrt(r2)          # at the point (facing down) and at the floor alike
     E_floor = float((L * cos * cos / r2).sum() * (10 / 400) ** 2)
     assert r.stats["elements"] < 400            # elements a metre or more across
-    assert E_floor < E < 1.04 * E_floor, (E, E_floor)
+    assert E_floor < E < 1.075 * E_floor, (E, E_floor)
