@@ -82,6 +82,22 @@ class Build:
         return Build.mesh(name, v, f, [material] if material else ())
 
     @staticmethod
+    def instanced(collection_name, ob, instancer_name, location, exclude=True):
+        """`ob` moved into a collection of its own, and an empty instancing that collection at
+        `location`; exclude: the collection kept out of the view layer, so the object is seen only
+        through the instance. Returns the instancer."""
+        col = bpy.data.collections.new(collection_name)
+        bpy.context.scene.collection.children.link(col)
+        bpy.context.scene.collection.objects.unlink(ob)
+        col.objects.link(ob)
+        bpy.context.view_layer.layer_collection.children[collection_name].exclude = exclude
+        place = bpy.data.objects.new(instancer_name, None)
+        place.instance_type, place.instance_collection = "COLLECTION", col
+        place.location = location
+        bpy.context.scene.collection.objects.link(place)
+        return place
+
+    @staticmethod
     def world(color=(1.0, 1.0, 1.0), strength=1.0, name="World"):
         """A world of one colour x strength: the sky for the add-on, the background for Cycles."""
         world = bpy.data.worlds.new(name)

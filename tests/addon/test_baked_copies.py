@@ -206,16 +206,8 @@ def test_the_panel_says_when_a_baked_copy_no_longer_matches_its_original(build):
     sign.data.body = "Open"
     tile = build.cube("Tile", (3.0, 0.0, 0.5), 0.5)
     tile.modifiers.new("Array", "ARRAY").count = 2
-    col = bpy.data.collections.new("ChairSet")
-    bpy.context.scene.collection.children.link(col)
     chair = build.cube("Chair", (0, 0, 0.5), 0.5)
-    bpy.context.scene.collection.objects.unlink(chair)
-    col.objects.link(chair)
-    bpy.context.view_layer.layer_collection.children["ChairSet"].exclude = True
-    place = bpy.data.objects.new("Place", None)
-    place.instance_type, place.instance_collection = "COLLECTION", col
-    place.location = (-4.0, 0, 0)
-    bpy.context.scene.collection.objects.link(place)
+    place = build.instanced("ChairSet", chair, "Place", (-4.0, 0, 0))
     scene = bpy.context.scene
     bake.run_bake(scene, quality="draft", target="VERTEX")
     assert _copies() == ["Chair.0 (baked)", "Sign (baked)", "Tile (baked)"]

@@ -244,16 +244,7 @@ def test_the_scene_exports_what_a_render_shows(build, tmp_path):
     build.grid("Floor", 6.0, 2, material=build.material("Grey"))
     sofa = build.cube("Sofa", (2.0, 0.0, 0.3), 0.3)
     sofa.modifiers.new("Sub", "SUBSURF").levels = 1
-    col = bpy.data.collections.new("ChairSet")
-    bpy.context.scene.collection.children.link(col)
-    chair = build.cube("Chair", (0, 0, 0.25), 0.25)
-    bpy.context.scene.collection.objects.unlink(chair)
-    col.objects.link(chair)
-    bpy.context.view_layer.layer_collection.children["ChairSet"].exclude = True
-    place = bpy.data.objects.new("Place", None)
-    place.instance_type, place.instance_collection = "COLLECTION", col
-    place.location = (-2.0, 0.0, 0.0)
-    bpy.context.scene.collection.objects.link(place)
+    build.instanced("ChairSet", build.cube("Chair", (0, 0, 0.25), 0.25), "Place", (-2.0, 0.0, 0.0))
     bake.run_bake(bpy.context.scene, quality="draft", target="LIGHTMAP", lightmap_dir=str(tmp_path / "maps"),
                   texel_density=8.0)
     want = ["Chair.0 (baked)", "Floor", "Sofa (baked)"]
