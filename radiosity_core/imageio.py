@@ -13,6 +13,7 @@ import warnings
 import numpy as np
 
 from .errors import RadiosityError
+from .stages import row_bands, run
 
 HALF_MAX = 65504.0
 HALF_EPS = math.ldexp(1.0, -11)   # largest relative rounding error of a half float
@@ -51,7 +52,7 @@ def write_exr(path, pixels, half=True, metadata=None):
     """Write linear pixels (H,W,C) to an OpenEXR file. half=True stores 16-bit floats unless some
     value lies beyond half's range (65504): then the file is written as 32-bit float and a
     RangeWarning says so. Non-finite values are written as 0. Returns the pixel type written."""
-    return _run(iter_write_exr(path, pixels, half, metadata))
+    return run(iter_write_exr(path, pixels, half, metadata))
 
 
 def iter_write_exr(path, pixels, half=True, metadata=None, rows=None):
@@ -130,17 +131,7 @@ def _array(pixels):
 
 
 def _bands(H, W, rows=None):
-    n = int(rows) if rows else max(1, BAND_TEXELS // max(int(W), 1))
-    for r0 in range(0, H, n):
-        yield r0, min(r0 + n, H)
-
-
-def _run(steps):
-    while True:
-        try:
-            next(steps)
-        except StopIteration as stop:
-            return stop.value
+    return row_bands(H, W, BAND_TEXELS, rows)
 
 
 def read_image(path):
@@ -184,7 +175,7 @@ def rgbm_decode(rgbm, max_range=8.0):
 
 def write_rgbm_png(path, rgb, max_range=8.0):
     """An 8-bit RGBM PNG for engines without float textures (decode: (rgb * a)^2 * max_range)."""
-    _run(iter_write_rgbm_png(path, rgb, max_range))
+    run(iter_write_rgbm_png(path, rgb, max_range))
 
 
 def iter_write_rgbm_png(path, rgb, max_range=8.0, rows=None):

@@ -20,7 +20,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .errors import RadiosityError
-from .stages import run
+from .stages import row_bands, run
 
 _NEIGHBOURS = [(-1, 0), (1, 0), (0, -1), (0, 1), (-1, -1), (1, -1), (-1, 1), (1, 1)]
 STEP_SECONDS = 0.08   # the work between two yields of iter_bake (a UI redraws in between)
@@ -83,17 +83,7 @@ def rasterize(uw, chunk=2_000_000, skip=None):
     """All (texel, triangle) pairs whose texel centre lies in the UV triangle (edges inclusive),
     leaving out triangles marked in `skip`. Returns texel flat indices (j*W + i), triangle ids and
     barycentric coordinates."""
-    return run(iter_rasterize(uw, chunk, skip))
-
-
-def iter_rasterize(uw, chunk=1 << 17, skip=None):
-    """rasterize as a generator: the texels of the triangles' pixel boxes are tested `chunk` at a
-    time (a large triangle's box in several chunks), yielding after each; returns what rasterize
-    returns, in the same order."""
-    out = []
-    for piece in _raster_chunks(uw, chunk, skip):
-        out.append(piece)
-        yield None
+    out = list(_raster_chunks(uw, chunk, skip))
     if not out:
         return np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros((0, 3))
     return tuple(np.concatenate(a) for a in zip(*out))
@@ -624,15 +614,8 @@ def _iter_finite(img, rows=None):
 
 
 def _bands(H, W, rows=None, even=False):
-    """(r0, r1) row bands covering H rows of W texels, each at most BAND_TEXELS texels (or `rows`
-    rows); with even, every band but the last has an even number of rows."""
-    n = int(rows) if rows else max(1, BAND_TEXELS // max(int(W), 1))
-    if even and n > 1:
-        n -= n % 2
-    elif even:
-        n = 2
-    for r0 in range(0, H, n):
-        yield r0, min(r0 + n, H)
+    """stages.row_bands at this module's BAND_TEXELS."""
+    return row_bands(H, W, BAND_TEXELS, rows, even)
 
 
 def _halo(r0, r1, H):

@@ -47,6 +47,18 @@ class Stages:
 QUIET = Stages()
 
 
+def row_bands(H, W, texels, rows=None, even=False):
+    """(r0, r1) row bands covering H rows of W texels, each at most `texels` texels (or `rows`
+    rows); with even, every band but the last has an even number of rows."""
+    n = int(rows) if rows else max(1, int(texels) // max(int(W), 1))
+    if even and n > 1:
+        n -= n % 2
+    elif even:
+        n = 2
+    for r0 in range(0, H, n):
+        yield r0, min(r0 + n, H)
+
+
 def run(steps):
     """Exhaust a generator of steps (lightmap.iter_bake, unwrap.iter_unwrap, ...) and return its value."""
     while True:
