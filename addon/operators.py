@@ -36,6 +36,20 @@ class BakeTicker:
         return done
 
 
+def _run_modal(op, context):
+    """Start a modal operator's timer (its steps come on it) and its handler."""
+    wm = context.window_manager
+    op._timer = wm.event_timer_add(STEP_SECONDS, window=context.window)
+    wm.modal_handler_add(op)
+    return {"RUNNING_MODAL"}
+
+
+def _stop_timer(op, context):
+    if op._timer is not None:
+        context.window_manager.event_timer_remove(op._timer)
+        op._timer = None
+
+
 def _report_lines(op, report):
     # one line in the status bar; the whole report stays in the Last Bake panel
     op.report({"WARNING"} if report.cancelled or report.warnings else {"INFO"}, report.status_line)
@@ -96,11 +110,8 @@ class RADIOSITY_OT_bake(bpy.types.Operator):
         self._tick, self._failed = BakeTicker(job), False
         props = context.scene.radiosity
         props.is_baking, props.progress, props.progress_text = True, 0.0, "Radiosity: starting"
-        wm = context.window_manager
-        wm.progress_begin(0, 1000)
-        self._timer = wm.event_timer_add(STEP_SECONDS, window=context.window)
-        wm.modal_handler_add(self)
-        return {"RUNNING_MODAL"}
+        context.window_manager.progress_begin(0, 1000)
+        return _run_modal(self, context)
 
     def modal(self, context, event):
         if event.type == "ESC":
@@ -145,11 +156,8 @@ class RADIOSITY_OT_bake(bpy.types.Operator):
             self._job.cancel()
 
     def _end(self, context, quiet=False):
-        wm = context.window_manager
-        if self._timer is not None:
-            wm.event_timer_remove(self._timer)
-            self._timer = None
-        wm.progress_end()
+        _stop_timer(self, context)
+        context.window_manager.progress_end()
         context.workspace.status_text_set(None)
         props = context.scene.radiosity
         props.is_baking, props.progress, props.progress_text = False, 0.0, ""
@@ -271,10 +279,7 @@ class RADIOSITY_OT_estimate(_SceneOperator, bpy.types.Operator):
         _object_mode(context)
         job = self._job = scene_estimate.EstimateJob(context.scene)
         scene_estimate._running[context.scene.name_full] = job
-        wm = context.window_manager
-        self._timer = wm.event_timer_add(STEP_SECONDS, window=context.window)
-        wm.modal_handler_add(self)
-        return {"RUNNING_MODAL"}
+        return _run_modal(self, context)
 
     def modal(self, context, event):
         if event.type == "ESC":
@@ -310,9 +315,7 @@ class RADIOSITY_OT_estimate(_SceneOperator, bpy.types.Operator):
             scene_estimate._running.pop(self._job.scene.name_full, None)
 
     def _end(self, context):
-        if self._timer is not None:
-            context.window_manager.event_timer_remove(self._timer)
-            self._timer = None
+        _stop_timer(self, context)
         scene_estimate._running.pop(context.scene.name_full, None)
         context.workspace.status_text_set(None)
         self._redraw(context)
