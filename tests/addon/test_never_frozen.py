@@ -224,6 +224,15 @@ def test_esc_inside_a_long_solver_step_ends_it_early(build, monkeypatch):
     assert "Radiosity" in bpy.data.objects["Room"].data.color_attributes   # the partial result is kept
 
 
+def _assert_cancelled_with_a_balanced_solution(report):
+    """A cancelled bake that kept its last whole solution: written to the room, its energy balanced."""
+    assert report.cancelled and report.ok and "Radiosity" in bpy.data.objects["Room"].data.color_attributes
+    st = report.stats
+    emitted = np.asarray(st["emitted"], float)
+    balance = emitted - np.asarray(st["absorbed"]) - np.asarray(st["escaped"]) - np.asarray(st["unsent"])
+    assert np.max(np.abs(balance) / emitted) < 1e-9
+
+
 def test_the_refinement_runs_in_short_steps_and_esc_there_keeps_a_whole_solution(build):
     """The contact refinement (seconds here) runs in solver steps of about the worker's 0.1 s, its
     stage in the status text; Esc inside it ends the solve at the next step, keeping the solution
@@ -247,12 +256,7 @@ def test_the_refinement_runs_in_short_steps_and_esc_there_keeps_a_whole_solution
         assert time.perf_counter() - t0 < 120
         time.sleep(operators.STEP_SECONDS)
     assert time.perf_counter() - t_cancel < 2.0 and not worker.running
-    report = job.finish()
-    assert report.cancelled and report.ok and "Radiosity" in bpy.data.objects["Room"].data.color_attributes
-    st = report.stats
-    emitted = np.asarray(st["emitted"], float)
-    balance = emitted - np.asarray(st["absorbed"]) - np.asarray(st["escaped"]) - np.asarray(st["unsent"])
-    assert np.max(np.abs(balance) / emitted) < 1e-9
+    _assert_cancelled_with_a_balanced_solution(job.finish())
 
 
 def _finer_model_threads():
@@ -285,12 +289,7 @@ def test_esc_while_the_finer_model_is_built_ends_its_thread_with_the_solve(build
     building.join(2.5 - (time.perf_counter() - t_cancel))
     assert not building.is_alive(), "the finer model's thread went on after Esc"
     assert time.perf_counter() - t_cancel < 2.5
-    report = job.finish()
-    assert report.cancelled and report.ok and "Radiosity" in bpy.data.objects["Room"].data.color_attributes
-    st = report.stats
-    emitted = np.asarray(st["emitted"], float)
-    balance = emitted - np.asarray(st["absorbed"]) - np.asarray(st["escaped"]) - np.asarray(st["unsent"])
-    assert np.max(np.abs(balance) / emitted) < 1e-9
+    _assert_cancelled_with_a_balanced_solution(job.finish())
 
 
 def test_an_error_in_the_solve_thread_is_raised_on_the_main_thread(build):
