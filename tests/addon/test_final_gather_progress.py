@@ -29,7 +29,7 @@ def _rug_room(build):
     and a textured box (its corners are evaluated once more, for the texture); nothing rests on
     anything, so there is no contact refinement. Returns settings with a loose tolerance."""
     build.box_room("Room", size=(4.0, 4.0, 3.0), material=build.material("Wall", base=(0.6, 0.5, 0.4)))
-    rug = build.grid("Rug", 2.0, 40, z=0.02, material=build.material("Rug", base=(0.3, 0.5, 0.7)))
+    rug = build.grid("Rug", 2.0, 80, z=0.02, material=build.material("Rug", base=(0.3, 0.5, 0.7)))
     rug.location = (2.0, 2.0, 0.0)
     image, _rgb = checker(4, (0.1, 0.1, 0.1), (0.8, 0.8, 0.8))
     box = build.cube("Box", (1.0, 1.0, 1.2), 0.3, material=image_material(build, "Checker", image)[0])
